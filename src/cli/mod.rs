@@ -1,0 +1,128 @@
+//! Command-line definitions (clap derive) and dispatch. Each subcommand lives in
+//! its own file and only parses, wires library calls and prints.
+
+mod info;
+mod synth;
+
+use clap::{Args, Parser, Subcommand};
+use crease::volume::{Dtype, Endian, RawLayout};
+use crease::{Error, Result};
+
+/// Isosurfaces with sharp edges and corners from CT scans.
+#[derive(Parser, Debug)]
+#[command(name = "crease", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Write a CT-like test volume with known sharp geometry (and its ground truth).
+    Synth(synth::SynthArgs),
+    /// Print a volume's header, value range, histogram and ISO50 isovalue.
+    Info(info::InfoArgs),
+}
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Synth(a) => synth::run(a),
+        Command::Info(a) => info::run(a),
+    }
+}
+
+/// An input volume and the raw-layout flags for inputs without a header.
+#[derive(Args, Debug, Clone)]
+pub struct InputArgs {
+    /// Input volume: .nrrd, .nhdr, .mhd, .mha, a raw file, *.raw.zst, or - for stdin.
+    pub input: String,
+    /// Grid size X,Y,Z (raw input and stdin).
+    #[arg(long, value_parser = parse_dims)]
+    pub dims: Option<[usize; 3]>,
+    /// Sample type (raw input and stdin).
+    #[arg(long, value_parser = parse_dtype)]
+    pub dtype: Option<Dtype>,
+    /// Byte order of raw input [default: little].
+    #[arg(long, value_parser = parse_endian)]
+    pub endian: Option<Endian>,
+    /// Voxel spacing SX,SY,SZ; overrides the header's.
+    #[arg(long, value_parser = parse_spacing)]
+    pub spacing: Option<[f64; 3]>,
+    /// Bytes to skip before the first sample (raw input).
+    #[arg(long)]
+    pub header_bytes: Option<u64>,
+}
+
+impl InputArgs {
+    /// The raw-layout flags as the volume readers take them.
+    pub fn layout(&self) -> RawLayout {
+        RawLayout {
+            dims: self.dims,
+            dtype: self.dtype,
+            endian: self.endian,
+            spacing: self.spacing,
+            header_bytes: self.header_bytes,
+        }
+    }
+
+    /// Opens the input as a stream of z-slices.
+    pub fn open(&self) -> Result<Box<dyn crease::volume::SliceSource>> {
+        crease::volume::open(&self.input, &self.layout())
+    }
+}
+
+fn parse_list<T: std::str::FromStr, const N: usize>(s: &str, what: &str) -> std::result::Result<[T; N], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != N {
+        return Err(format!("expected {N} comma-separated {what}, got {s:?}"));
+    }
+    let mut out = Vec::with_capacity(N);
+    for p in parts {
+        out.push(p.parse::<T>().map_err(|_| format!("{p:?} is not a valid {what}"))?);
+    }
+    out.try_into().map_err(|_| "internal: wrong length".to_string())
+}
+
+/// Parses `X,Y,Z` grid dims (each at least 1; the readers enforce ≥ 2).
+pub fn parse_dims(s: &str) -> std::result::Result<[usize; 3], String> {
+    parse_list::<usize, 3>(s, "sizes")
+}
+
+/// Parses `SX,SY,SZ` spacings, each finite and positive.
+pub fn parse_spacing(s: &str) -> std::result::Result<[f64; 3], String> {
+    let v = parse_list::<f64, 3>(s, "spacings")?;
+    if v.iter().any(|x| !x.is_finite() || *x <= 0.0) {
+        return Err(format!("spacings must be finite and positive, got {s:?}"));
+    }
+    Ok(v)
+}
+
+/// Parses three comma-separated numbers (rotations, centres, sizes).
+pub fn parse_vec3(s: &str) -> std::result::Result<[f64; 3], String> {
+    let v = parse_list::<f64, 3>(s, "numbers")?;
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(format!("numbers must be finite, got {s:?}"));
+    }
+    Ok(v)
+}
+
+/// Parses a dtype name (`u8`, `i8`, `u16`, `i16`, `u32`, `i32`, `f32`, `f64`).
+pub fn parse_dtype(s: &str) -> std::result::Result<Dtype, String> {
+    Dtype::from_name(s).ok_or_else(|| format!("unknown dtype {s:?}: expected one of u8 i8 u16 i16 u32 i32 f32 f64"))
+}
+
+/// Parses `little` or `big`.
+pub fn parse_endian(s: &str) -> std::result::Result<Endian, String> {
+    match s {
+        "little" | "le" => Ok(Endian::Little),
+        "big" | "be" => Ok(Endian::Big),
+        _ => Err(format!("unknown byte order {s:?}: expected little or big")),
+    }
+}
+
+/// A usage error (exit code 2).
+pub fn usage(msg: impl Into<String>) -> Error {
+    Error::Usage(msg.into())
+}

@@ -1,0 +1,17 @@
+//! # crease
+//!
+//! Triangle meshes with real sharp edges and corners from CT scans: RELIABLEGRAD
+//! (reliable gradients from scalar data) followed by MERGESHARP (dual contouring
+//! with selection and merging of sharp vertices), after Bhattacharya, Wenger et al.,
+//! "Constructing isosurfaces with sharp features from scalar data".
+//!
+//! Every stage streams: a volume is read as a sequence of z-slices
+//! ([`volume::SliceSource`]) through sliding windows ([`volume::SliceWindow`]), so
+//! memory does not grow with the number of slices.
+
+pub mod cleanup;
+pub mod error;
+pub mod output;
+pub mod volume;
+
+pub use error::{Error, Result};
