@@ -10,6 +10,7 @@
 //! memory does not grow with the number of slices.
 
 pub mod cleanup;
+pub mod dmc;
 pub mod error;
 pub mod output;
 pub mod volume;
