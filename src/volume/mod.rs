@@ -10,11 +10,18 @@
 //! 16-bit integers CT reconstructions produce and for `f32`; 32-bit integers and
 //! `f64` keep 24 bits of mantissa (relative error below 6e-8), far below CT noise.
 
+pub mod bytes;
+pub mod metaimage;
+pub mod nrrd;
+pub mod open;
+pub mod raw;
 pub mod sample;
 pub mod stats;
+pub mod text;
 pub mod window;
 pub mod writer;
 
+pub use open::open;
 pub use window::SliceWindow;
 pub use writer::{Compression, VolumeWriter, WriteSpec};
 
