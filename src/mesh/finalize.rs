@@ -1,0 +1,530 @@
+//! The final pass (architecture §2): stream the chunk store, apply the merge map
+//! (paper Section 5, last step of MERGESHARP), triangulate, drop degenerate and
+//! duplicate triangles, and write the mesh through a [`MeshSink`].
+//!
+//! Two streaming sweeps, because PLY and OFF need exact counts before any data:
+//!
+//! 1. **Triangulate.** For each slab z: map its quads' ids through the
+//!    [`MergeMap`], split them ([`triangulate_quad`]), drop duplicates, and append
+//!    the compact triangles to a temporary zstd stream while counting. Positions
+//!    and classes for the diagonal rule come from a sliding window of the decoded
+//!    vertex blocks of slabs z−2..z+2 (a quad of slab z uses slabs z−1..z+1, and
+//!    merge targets lie within ±1 slab of the merged cube).
+//! 2. **Write.** `begin(counts)`, then the vertices that were not merged away
+//!    (decoded slab by slab from the store), then the triangles from the stream.
+//!
+//! Output vertex ids are compact: a vertex merged away is dropped, and a kept
+//! vertex's output id is its id minus the number of merged ids below it.
+
+use super::scratch::ScratchFile;
+use super::{
+    too_many_vertices, ChunkStore, MergeMap, MeshSink, QuadRecord, VertexRecord, MAX_VERTICES,
+};
+use crate::error::{Error, Result};
+use std::collections::{HashSet, VecDeque};
+use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
+
+/// zstd level of the temporary triangle stream.
+const TRIANGLE_ZSTD_LEVEL: i32 = 1;
+/// Slabs on either side of z whose vertices a quad of slab z may reach after merging.
+const WINDOW_REACH: usize = 2;
+
+/// What the final pass wrote and removed (the report's `mesh` fields).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct FinalStats {
+    /// Vertices written (merged-away vertices excluded).
+    pub vertices: u64,
+    /// Triangles written.
+    pub triangles: u64,
+    /// Triangles not written because merging made two of their corners one
+    /// vertex (each quad stands for two triangles).
+    pub degenerate_removed: u64,
+    /// Triangles not written because an earlier triangle had the same vertex set.
+    pub duplicate_removed: u64,
+}
+
+/// How one quad splits into triangles, as corner indices 0..4 of the quad.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum QuadSplit {
+    /// Collapsed to an edge, a point, or two edges (no area): no triangle.
+    None,
+    /// One corner collapsed onto its cyclic neighbour: one triangle.
+    One([usize; 3]),
+    /// Four distinct vertices: two triangles sharing a diagonal.
+    Two([[usize; 3]; 2]),
+}
+
+impl QuadSplit {
+    /// Number of triangles produced.
+    pub fn count(&self) -> u64 {
+        match self {
+            QuadSplit::None => 0,
+            QuadSplit::One(_) => 1,
+            QuadSplit::Two(_) => 2,
+        }
+    }
+}
+
+/// Split along diagonal 0–2: triangles (0,1,2) and (0,2,3), orientation kept.
+const SPLIT_02: [[usize; 3]; 2] = [[0, 1, 2], [0, 2, 3]];
+/// Split along diagonal 1–3: triangles (0,1,3) and (1,2,3), orientation kept.
+const SPLIT_13: [[usize; 3]; 2] = [[0, 1, 3], [1, 2, 3]];
+
+/// Splits one merged quad (ids after the merge map, in cyclic order) into
+/// triangles that keep its orientation.
+///
+/// ```text
+///   3 ───── 2      4 distinct ids: split along a diagonal, 0–2 or 1–3;
+///   │     ╱ │      3 distinct, one corner equal to its cyclic neighbour:
+///   │   ╱   │        drop the repeat, keep the cyclic order (one triangle);
+///   │ ╱     │      3 distinct with *opposite* corners equal (0=2 or 1=3), or
+///   0 ───── 1        ≤ 2 distinct: the quad has no area, no triangle.
+/// ```
+///
+/// Diagonal rule for 4 distinct ids: if exactly one diagonal joins two sharp
+/// vertices (class ≥ 1), split along it, so the sharp feature becomes a mesh edge;
+/// otherwise split along the diagonal that maximises the smaller of the two
+/// triangles' minimum angles (world coordinates), 0–2 on a tie.
+pub fn triangulate_quad(ids: [u64; 4], pos: &[[f32; 3]; 4], class: [u8; 4]) -> QuadSplit {
+    let repeats = (0..4).filter(|&i| ids[i] == ids[(i + 1) % 4]).count();
+    let opposite = ids[0] == ids[2] || ids[1] == ids[3];
+    match (repeats, opposite) {
+        (0, false) => QuadSplit::Two(choose_diagonal(pos, class)),
+        (1, false) => {
+            let mut t = [0usize; 3];
+            let kept = (0..4).filter(|&i| ids[i] != ids[(i + 1) % 4]);
+            for (slot, i) in t.iter_mut().zip(kept) {
+                *slot = i;
+            }
+            QuadSplit::One(t)
+        }
+        _ => QuadSplit::None,
+    }
+}
+
+/// The diagonal rule of [`triangulate_quad`] for a quad of 4 distinct vertices.
+fn choose_diagonal(pos: &[[f32; 3]; 4], class: [u8; 4]) -> [[usize; 3]; 2] {
+    let sharp02 = class[0] >= 1 && class[2] >= 1;
+    let sharp13 = class[1] >= 1 && class[3] >= 1;
+    if sharp02 != sharp13 {
+        return if sharp02 { SPLIT_02 } else { SPLIT_13 };
+    }
+    let quality = |split: &[[usize; 3]; 2]| {
+        split
+            .iter()
+            .map(|t| min_angle(pos[t[0]], pos[t[1]], pos[t[2]]))
+            .fold(f64::INFINITY, f64::min)
+    };
+    if quality(&SPLIT_13) > quality(&SPLIT_02) {
+        SPLIT_13
+    } else {
+        SPLIT_02
+    }
+}
+
+/// Smallest interior angle of triangle abc in radians (0 if degenerate).
+fn min_angle(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> f64 {
+    let angle_at = |p: [f32; 3], q: [f32; 3], r: [f32; 3]| {
+        let u = sub(q, p);
+        let v = sub(r, p);
+        let cr = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
+        let s = dot(cr, cr).sqrt();
+        if s == 0.0 {
+            0.0
+        } else {
+            s.atan2(dot(u, v))
+        }
+    };
+    angle_at(a, b, c)
+        .min(angle_at(b, c, a))
+        .min(angle_at(c, a, b))
+}
+
+fn sub(a: [f32; 3], b: [f32; 3]) -> [f64; 3] {
+    [
+        f64::from(a[0]) - f64::from(b[0]),
+        f64::from(a[1]) - f64::from(b[1]),
+        f64::from(a[2]) - f64::from(b[2]),
+    ]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Runs the final pass: triangulates `store` under `map` and writes the mesh to
+/// `sink`, from `begin` through `finish`. Memory: five decoded slabs, the
+/// duplicate sets of five slabs and the map.
+pub fn finalize(store: &ChunkStore, map: &MergeMap, sink: &mut dyn MeshSink) -> Result<FinalStats> {
+    let n_out = check_counts(store, map)?;
+    let mut tri = TriangleSpool::create(store)?;
+    let mut stats = FinalStats {
+        vertices: n_out,
+        ..FinalStats::default()
+    };
+    triangulate_all(store, map, &mut tri, &mut stats)?;
+    sink.begin(stats.vertices, stats.triangles)?;
+    write_vertices(store, map, sink)?;
+    tri.replay(stats.triangles, sink)?;
+    sink.finish()?;
+    Ok(stats)
+}
+
+/// Output vertex count, after checking the map against the store and the
+/// 2^31−1 limit of PLY int indices.
+fn check_counts(store: &ChunkStore, map: &MergeMap) -> Result<u64> {
+    let total = store.total_vertices();
+    if let Some(max) = map.max_id().filter(|&m| m >= total) {
+        return Err(Error::Other(format!(
+            "merge map names vertex {max}, but the chunk store holds only {total} vertices"
+        )));
+    }
+    let n_out = total - map.len() as u64;
+    if n_out > MAX_VERTICES {
+        return Err(too_many_vertices(n_out));
+    }
+    Ok(n_out)
+}
+
+/// Sweep 1: every slab's quads → compact triangles on the spool.
+fn triangulate_all(
+    store: &ChunkStore,
+    map: &MergeMap,
+    spool: &mut TriangleSpool,
+    stats: &mut FinalStats,
+) -> Result<()> {
+    let mut window = VertexWindow::default();
+    let mut dups = DuplicateFilter::default();
+    let mut quads = Vec::new();
+    for z in 0..store.n_slabs() {
+        window.advance(store, z)?;
+        dups.advance();
+        store.read_quads_into(z, &mut quads)?;
+        for q in &quads {
+            triangulate_one(q, z, map, &window, &mut dups, spool, stats)?;
+        }
+    }
+    Ok(())
+}
+
+/// Maps, splits and filters one quad, appending its surviving triangles.
+fn triangulate_one(
+    q: &QuadRecord,
+    z: usize,
+    map: &MergeMap,
+    window: &VertexWindow,
+    dups: &mut DuplicateFilter,
+    spool: &mut TriangleSpool,
+    stats: &mut FinalStats,
+) -> Result<()> {
+    let ids = q.v.map(|id| map.target(id));
+    let mut pos = [[0f32; 3]; 4];
+    let mut class = [0u8; 4];
+    for i in 0..4 {
+        let v = window
+            .get(ids[i])
+            .ok_or_else(|| out_of_window(q, ids[i], z))?;
+        pos[i] = v.pos;
+        class[i] = map.class_override(ids[i]).unwrap_or(v.class);
+    }
+    let split = triangulate_quad(ids, &pos, class);
+    stats.degenerate_removed += 2 - split.count();
+    let tris: &[[usize; 3]] = match &split {
+        QuadSplit::None => &[],
+        QuadSplit::One(t) => std::slice::from_ref(t),
+        QuadSplit::Two(ts) => ts,
+    };
+    for t in tris {
+        let global = t.map(|i| ids[i]);
+        let out = global.map(|id| (id - map.merged_below(id)) as u32);
+        if global.iter().any(|&id| map.is_target(id)) && !dups.insert(out) {
+            stats.duplicate_removed += 1;
+            continue;
+        }
+        spool.push(out)?;
+        stats.triangles += 1;
+    }
+    Ok(())
+}
+
+fn out_of_window(q: &QuadRecord, id: u64, z: usize) -> Error {
+    Error::Other(format!(
+        "quad {:?} of slab {z} reaches vertex {id} after merging, outside slabs {}..={} \
+         (merge targets must lie within one slab of the merged vertex)",
+        q.v,
+        z.saturating_sub(WINDOW_REACH),
+        z + WINDOW_REACH
+    ))
+}
+
+/// Sweep 2a: the vertices not merged away, in id order, with class overrides.
+fn write_vertices(store: &ChunkStore, map: &MergeMap, sink: &mut dyn MeshSink) -> Result<()> {
+    let mut merged = map.sources().peekable();
+    let mut overrides = map.overrides().peekable();
+    let mut buf = Vec::new();
+    for z in 0..store.n_slabs() {
+        store.read_vertices_into(z, &mut buf)?;
+        let base = store.base(z).unwrap_or(0);
+        for (i, v) in buf.iter().enumerate() {
+            let id = base + i as u64;
+            let class = match overrides.next_if(|o| o.0 == id) {
+                Some((_, c)) => c,
+                None => v.class,
+            };
+            if merged.next_if_eq(&id).is_none() {
+                sink.vertex(v.pos, class)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Decoded vertex blocks of slabs z−2..z+2, sliding with z; buffers are reused.
+#[derive(Default)]
+struct VertexWindow {
+    /// (slab z, base id, vertices), increasing z.
+    slabs: VecDeque<(usize, u64, Vec<VertexRecord>)>,
+}
+
+impl VertexWindow {
+    /// Makes the window hold slabs max(0, z−2) ..= min(z+2, last).
+    fn advance(&mut self, store: &ChunkStore, z: usize) -> Result<()> {
+        let first = z.saturating_sub(WINDOW_REACH);
+        let mut spare = Vec::new();
+        while self.slabs.front().is_some_and(|s| s.0 < first) {
+            if let Some((_, _, v)) = self.slabs.pop_front() {
+                spare = v;
+            }
+        }
+        let mut next = self.slabs.back().map_or(first, |s| s.0 + 1);
+        while next <= z + WINDOW_REACH && next < store.n_slabs() {
+            let mut buf = std::mem::take(&mut spare);
+            store.read_vertices_into(next, &mut buf)?;
+            self.slabs
+                .push_back((next, store.base(next).unwrap_or(0), buf));
+            next += 1;
+        }
+        Ok(())
+    }
+
+    /// The vertex with global id `id`, if it lies in the window.
+    fn get(&self, id: u64) -> Option<&VertexRecord> {
+        self.slabs.iter().find_map(|(_, base, v)| {
+            let i = usize::try_from(id.checked_sub(*base)?).ok()?;
+            v.get(i)
+        })
+    }
+}
+
+/// Triangles that touch a merge target, per slab, for the last five slabs.
+///
+/// Only such triangles can be duplicates, and two duplicates share a target t,
+/// so both come from quads of slabs within t's slab ± 2: four slabs apart at most.
+#[derive(Default)]
+struct DuplicateFilter {
+    sets: VecDeque<HashSet<[u32; 3]>>,
+}
+
+impl DuplicateFilter {
+    /// Starts a new slab, forgetting the slab five back.
+    fn advance(&mut self) {
+        let mut set = if self.sets.len() > 2 * WINDOW_REACH {
+            self.sets.pop_front().unwrap_or_default()
+        } else {
+            HashSet::new()
+        };
+        set.clear();
+        self.sets.push_back(set);
+    }
+
+    /// Records `t` (by vertex set); false if it was seen before.
+    fn insert(&mut self, t: [u32; 3]) -> bool {
+        let mut key = t;
+        key.sort_unstable();
+        if self.sets.iter().any(|s| s.contains(&key)) {
+            return false;
+        }
+        self.sets.back_mut().is_some_and(|s| s.insert(key))
+    }
+}
+
+/// The temporary zstd stream of compact triangles (12 bytes each, little endian).
+struct TriangleSpool {
+    file: ScratchFile,
+    encoder: Option<zstd::Encoder<'static, BufWriter<std::fs::File>>>,
+}
+
+impl TriangleSpool {
+    fn create(store: &ChunkStore) -> Result<Self> {
+        let file = ScratchFile::create(store.temp_dir(), "triangles")?;
+        let handle = file
+            .file()
+            .try_clone()
+            .map_err(|e| Error::io(file.path(), e))?;
+        let encoder = zstd::Encoder::new(
+            BufWriter::with_capacity(1 << 16, handle),
+            TRIANGLE_ZSTD_LEVEL,
+        )
+        .map_err(|e| Error::io(file.path(), e))?;
+        Ok(TriangleSpool {
+            file,
+            encoder: Some(encoder),
+        })
+    }
+
+    fn push(&mut self, t: [u32; 3]) -> Result<()> {
+        let mut rec = [0u8; 12];
+        for (chunk, i) in rec.chunks_exact_mut(4).zip(t) {
+            chunk.copy_from_slice(&i.to_le_bytes());
+        }
+        match self.encoder.as_mut() {
+            Some(enc) => enc
+                .write_all(&rec)
+                .map_err(|e| Error::io(self.file.path(), e)),
+            None => Err(self.closed()),
+        }
+    }
+
+    /// Finishes the stream and feeds its `n` triangles to `sink`.
+    fn replay(&mut self, n: u64, sink: &mut dyn MeshSink) -> Result<()> {
+        let path = self.file.path().to_path_buf();
+        let io = |e| Error::io(&path, e);
+        let enc = self.encoder.take().ok_or_else(|| self.closed())?;
+        enc.finish()
+            .map_err(io)?
+            .into_inner()
+            .map_err(|e| io(e.into_error()))?;
+        let mut handle = self.file.file().try_clone().map_err(io)?;
+        handle.seek(SeekFrom::Start(0)).map_err(io)?;
+        let mut dec = zstd::Decoder::new(BufReader::new(handle)).map_err(io)?;
+        let mut rec = [0u8; 12];
+        for _ in 0..n {
+            dec.read_exact(&mut rec).map_err(io)?;
+            let w = |k: usize| u32::from_le_bytes([rec[k], rec[k + 1], rec[k + 2], rec[k + 3]]);
+            sink.triangle([w(0), w(4), w(8)])?;
+        }
+        Ok(())
+    }
+
+    fn closed(&self) -> Error {
+        Error::Other(format!(
+            "{}: triangle stream used after it was finished",
+            self.file.path().display()
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SQUARE: [[f32; 3]; 4] = [[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 0.]];
+
+    #[test]
+    fn four_distinct_split_in_two_keeping_orientation() {
+        match triangulate_quad([10, 11, 12, 13], &SQUARE, [0; 4]) {
+            QuadSplit::Two(ts) => {
+                for t in ts {
+                    let n = normal_z(&SQUARE, t);
+                    assert!(n > 0.0, "triangle {t:?} flipped");
+                }
+            }
+            other => panic!("expected two triangles, got {other:?}"),
+        }
+    }
+
+    fn normal_z(p: &[[f32; 3]; 4], t: [usize; 3]) -> f32 {
+        let (a, b, c) = (p[t[0]], p[t[1]], p[t[2]]);
+        (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    }
+
+    #[test]
+    fn sharp_diagonal_wins_over_angles() {
+        // A long thin quad: the angle rule alone would pick diagonal 0-2 here.
+        let p = [[0., 0., 0.], [4., 0., 0.], [3.8, 1., 0.], [0., 1., 0.]];
+        assert_eq!(
+            triangulate_quad([0, 1, 2, 3], &p, [0; 4]),
+            QuadSplit::Two(SPLIT_02)
+        );
+        assert_eq!(
+            triangulate_quad([0, 1, 2, 3], &p, [0, 1, 0, 2]),
+            QuadSplit::Two(SPLIT_13)
+        );
+        // Both diagonals sharp: back to the angle rule.
+        assert_eq!(
+            triangulate_quad([0, 1, 2, 3], &p, [1, 1, 1, 1]),
+            QuadSplit::Two(SPLIT_02)
+        );
+    }
+
+    #[test]
+    fn angle_rule_picks_the_fatter_split() {
+        // Flat rhombus with 0-2 its long diagonal: splitting along it gives two
+        // slivers (8.5°), along the short one 1-3 two fatter triangles (17°).
+        let p = [[0., 0., 0.], [2., -0.3, 0.], [4., 0., 0.], [2., 0.3, 0.]];
+        assert_eq!(
+            triangulate_quad([0, 1, 2, 3], &p, [0; 4]),
+            QuadSplit::Two(SPLIT_13)
+        );
+        // The same rhombus with 1-3 the long diagonal.
+        let q = [[0., -0.3, 0.], [2., 0., 0.], [0., 0.3, 0.], [-2., 0., 0.]];
+        assert_eq!(
+            triangulate_quad([0, 1, 2, 3], &q, [0; 4]),
+            QuadSplit::Two(SPLIT_02)
+        );
+    }
+
+    #[test]
+    fn collapsed_quads() {
+        assert_eq!(
+            triangulate_quad([5, 5, 6, 7], &SQUARE, [0; 4]),
+            QuadSplit::One([1, 2, 3])
+        );
+        assert_eq!(
+            triangulate_quad([5, 6, 7, 5], &SQUARE, [0; 4]),
+            QuadSplit::One([0, 1, 2])
+        );
+        assert_eq!(
+            triangulate_quad([5, 6, 6, 7], &SQUARE, [0; 4]),
+            QuadSplit::One([0, 2, 3])
+        );
+        assert_eq!(
+            triangulate_quad([5, 6, 5, 7], &SQUARE, [0; 4]),
+            QuadSplit::None
+        );
+        assert_eq!(
+            triangulate_quad([5, 5, 6, 6], &SQUARE, [0; 4]),
+            QuadSplit::None
+        );
+        assert_eq!(
+            triangulate_quad([5, 5, 5, 5], &SQUARE, [0; 4]),
+            QuadSplit::None
+        );
+    }
+
+    #[test]
+    fn min_angle_of_right_isoceles_and_degenerate() {
+        let a = min_angle([0., 0., 0.], [1., 0., 0.], [0., 1., 0.]);
+        assert!((a - std::f64::consts::FRAC_PI_4).abs() < 1e-9);
+        assert_eq!(min_angle([0., 0., 0.], [0., 0., 0.], [0., 1., 0.]), 0.0);
+    }
+
+    #[test]
+    fn duplicate_filter_forgets_after_five_slabs() {
+        let mut d = DuplicateFilter::default();
+        d.advance();
+        assert!(d.insert([1, 2, 3]));
+        assert!(!d.insert([3, 1, 2]), "same vertex set");
+        for _ in 0..4 {
+            d.advance();
+            assert!(!d.insert([2, 3, 1]));
+        }
+        d.advance();
+        assert!(d.insert([1, 2, 3]), "forgotten after five slabs");
+        assert!(d.sets.len() <= 5);
+    }
+}
