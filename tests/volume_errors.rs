@@ -255,7 +255,7 @@ fn non_axis_aligned_directions_and_transforms_say_why() {
     assert_input(
         first_error(&p, &none()),
         "rot.nrrd",
-        &["not axis-aligned", "supports only"],
+        &["not axis-aligned", "unsupported"],
     );
     let h = "NDims = 3\nDimSize = 4 3 2\nElementType = MET_USHORT\nTransformMatrix = 0 1 0 -1 0 0 0 0 1\nElementDataFile = LOCAL\n";
     let p = write(dir.path(), "rot.mha", &[h.as_bytes(), &data_u16()].concat());

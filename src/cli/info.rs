@@ -2,7 +2,7 @@
 
 use super::InputArgs;
 use clap::Args;
-use crease::volume::stats::{StatsSummary, VolumeStats};
+use crease::volume::stats::StatsSummary;
 use crease::volume::VolumeInfo;
 use crease::Result;
 use serde_json::json;

@@ -1,6 +1,9 @@
 //! Command-line definitions (clap derive) and dispatch. Each subcommand lives in
 //! its own file and only parses, wires library calls and prints.
 
+mod demo;
+mod extract;
+mod gradients;
 mod info;
 mod synth;
 
@@ -23,6 +26,12 @@ pub enum Command {
     Synth(synth::SynthArgs),
     /// Print a volume's header, value range, histogram and ISO50 isovalue.
     Info(info::InfoArgs),
+    /// Compute RELIABLEGRAD gradients at every vertex once, for reuse by extract.
+    Gradients(gradients::GradientsArgs),
+    /// Extract an isosurface mesh whose sharp edges and corners are mesh edges and vertices.
+    Extract(extract::ExtractArgs),
+    /// Run the whole job on a built-in sample (a rotated stepped block).
+    Demo(demo::DemoArgs),
 }
 
 /// Runs the parsed command line.
@@ -30,6 +39,9 @@ pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Synth(a) => synth::run(a),
         Command::Info(a) => info::run(a),
+        Command::Gradients(a) => gradients::run(a),
+        Command::Extract(a) => extract::run(a),
+        Command::Demo(a) => demo::run(a),
     }
 }
 
@@ -125,4 +137,107 @@ pub fn parse_endian(s: &str) -> std::result::Result<Endian, String> {
 /// A usage error (exit code 2).
 pub fn usage(msg: impl Into<String>) -> Error {
     Error::Usage(msg.into())
+}
+
+/// How gradients are computed: `--gradient` and the RELIABLEGRAD parameters of
+/// the paper's Section 8 (all defaults are the paper's).
+#[derive(Args, Debug, Clone)]
+pub struct GradArgs {
+    /// reliable = RELIABLEGRAD (AngleTest + ScalarTest); central = plain central differences.
+    #[arg(long, value_enum, default_value = "reliable")]
+    pub gradient: GradientArg,
+    /// Gradients with magnitude (data units per voxel edge) at or below this are zero.
+    #[arg(long, default_value_t = 0.001)]
+    pub mag_threshold: f64,
+    /// AngleTest: two gradients agree within this angle (degrees).
+    #[arg(long, default_value_t = 20.0)]
+    pub agree_angle: f64,
+    /// AngleTest: at least this many of the 6 neighbours must agree.
+    #[arg(long, default_value_t = 4)]
+    pub min_agree: usize,
+    /// ScalarTest: test subgrid vertices within this distance (voxels) of the plane π_v.
+    #[arg(long, default_value_t = 0.5)]
+    pub plane_dist: f64,
+    /// ScalarTest: fail if a vertex is farther than this (voxels) from its predicted plane.
+    #[arg(long, default_value_t = 0.4)]
+    pub predict_dist: f64,
+    /// ScalarTest subgrid edge in vertices (odd): 5 = 5×5×5.
+    #[arg(long, default_value_t = 5)]
+    pub grad_subgrid: usize,
+}
+
+/// `--gradient` values.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum GradientArg {
+    /// RELIABLEGRAD.
+    Reliable,
+    /// Plain central differences (the paper's baseline).
+    Central,
+}
+
+impl GradArgs {
+    /// The parameters as the library takes them, validated.
+    pub fn params(&self) -> Result<crease::grad::GradParams> {
+        let p = crease::grad::GradParams {
+            mag_threshold: self.mag_threshold,
+            agree_angle_deg: self.agree_angle,
+            min_agree: self.min_agree,
+            plane_dist: self.plane_dist,
+            predict_dist: self.predict_dist,
+            subgrid: self.grad_subgrid,
+            mode: match self.gradient {
+                GradientArg::Reliable => crease::grad::GradientMode::Reliable,
+                GradientArg::Central => crease::grad::GradientMode::Central,
+            },
+        };
+        p.validate()?;
+        Ok(p)
+    }
+}
+
+/// Threads, progress display and quiet mode.
+#[derive(Args, Debug, Clone)]
+pub struct ProgressArgs {
+    /// Worker threads [default: all cores]. The output is identical for any value.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Progress on stderr: auto (a bar when stderr is a terminal), json (one line per update), none.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub progress: ProgressArg,
+    /// No progress and no summary on stderr.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// `--progress` values.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum ProgressArg {
+    /// A bar when stderr is a terminal.
+    Auto,
+    /// One JSON object per line.
+    Json,
+    /// Nothing.
+    None,
+}
+
+impl ProgressArgs {
+    /// The thread count to use.
+    pub fn threads(&self) -> usize {
+        self.threads
+            .filter(|&t| t > 0)
+            .unwrap_or_else(crease::pipeline::default_threads)
+    }
+
+    /// The progress mode to use.
+    pub fn mode(&self) -> crease::progress::ProgressMode {
+        use crease::progress::ProgressMode;
+        if self.quiet {
+            return ProgressMode::Quiet;
+        }
+        match self.progress {
+            ProgressArg::Auto => ProgressMode::Auto,
+            ProgressArg::Json => ProgressMode::Json,
+            ProgressArg::None => ProgressMode::Quiet,
+        }
+    }
 }

@@ -353,7 +353,7 @@ fn axis_length(item: &str, axis: usize) -> Msg<f64> {
         .fold(0.0, f64::max);
     if len == 0.0 || off_axis > 1e-6 * len {
         return Err(format!(
-            "'space directions' {item} of axis {axis} is not axis-aligned: crease supports only \
+            "'space directions' {item} of axis {axis} is not axis-aligned, which is unsupported: crease reads only \
              grids whose axes run along x, y and z (diagonal direction vectors), because the \
              paper's cube geometry and spacing map assume it; resample the volume first"
         ));

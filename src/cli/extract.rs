@@ -1,0 +1,209 @@
+//! `crease extract`: the main job, volume in, mesh with sharp features out.
+
+use super::{GradArgs, InputArgs, ProgressArgs};
+use clap::{Args, ValueEnum};
+use crease::grad::GradientMode;
+use crease::mesh::create_writer;
+use crease::output::AtomicFile;
+use crease::pipeline::{extract, ExtractParams, ExtractReport, Method};
+use crease::sharp::select::SelectParams;
+use crease::sharp::PositionParams;
+use crease::volume::VolumeInfo;
+use crease::{Error, Result};
+use serde_json::json;
+use std::io::Write;
+use std::path::PathBuf;
+
+/// Reconstruction method on the command line.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum MethodArg {
+    /// MERGESHARP (paper Sections 5–6): the default.
+    Mergesharp,
+    /// Dual contouring from each cube's own corner gradients (baseline).
+    Dc,
+}
+
+/// Options of `crease extract`.
+#[derive(Args, Debug)]
+pub struct ExtractArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Isovalue, or `auto` for the ISO50 of `crease info` (needs a file, not stdin).
+    #[arg(long)]
+    pub iso: String,
+    /// Output mesh: .ply (with the `sharp` vertex property), .off or .obj.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Write the run's report (architecture §3) as JSON.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Reuse gradients from `crease gradients` (or the authors' *.grad.nrrd files).
+    #[arg(long)]
+    pub gradients: Option<String>,
+    /// Reconstruction method.
+    #[arg(long, value_enum, default_value = "mergesharp")]
+    pub method: MethodArg,
+    /// Plain DMC vertices: no selection and merging of sharp vertices.
+    #[arg(long)]
+    pub no_merge: bool,
+    /// Singular values below this fraction of the largest count as zero.
+    #[arg(long, default_value_t = 0.1)]
+    pub sv_threshold: f64,
+    /// Edge of MERGESHARP's extended neighbourhood subgrid, in vertices.
+    #[arg(long, default_value_t = 8)]
+    pub merge_subgrid: usize,
+    #[command(flatten)]
+    pub grad: GradArgs,
+    /// Directory for the temporary chunk store [default: the system temp dir].
+    #[arg(long)]
+    pub temp_dir: Option<PathBuf>,
+    #[command(flatten)]
+    pub progress: ProgressArgs,
+}
+
+/// Runs `crease extract`.
+pub fn run(args: ExtractArgs) -> Result<()> {
+    let params = build_params(&args)?;
+    let mut src = args.input.open()?;
+    let info = src.info().clone();
+    let mut grad_src = match &args.gradients {
+        Some(g) => Some(crease::volume::open(g, &Default::default())?),
+        None => None,
+    };
+    let mut sink = create_writer(&args.output)?;
+    let report = extract(
+        src.as_mut(),
+        grad_src.as_deref_mut().map(|g| g as &mut dyn crease::volume::SliceSource),
+        &params,
+        sink.as_mut(),
+    )?;
+    let quiet = args.progress.quiet;
+    if report.mesh.triangles == 0 && !quiet {
+        eprintln!(
+            "crease: no surface at isovalue {} in {} (data range {}): wrote an empty mesh",
+            params.iso,
+            info.path,
+            range_text(&report)
+        );
+    }
+    if let Some(path) = &args.report {
+        write_report(path, &info, &params, &args, &report)?;
+    }
+    if !quiet {
+        print_summary(&args, &report);
+    }
+    Ok(())
+}
+
+fn range_text(r: &ExtractReport) -> String {
+    match (r.data_min, r.data_max) {
+        (Some(a), Some(b)) => format!("{a} .. {b}"),
+        _ => "no finite samples".into(),
+    }
+}
+
+fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
+    let iso = resolve_iso(&args.iso, &args.input)?;
+    Ok(ExtractParams {
+        iso,
+        method: match args.method {
+            MethodArg::Mergesharp => Method::Mergesharp,
+            MethodArg::Dc => Method::Dc,
+        },
+        grad: args.grad.params()?,
+        position: PositionParams {
+            sv_threshold: args.sv_threshold,
+            merge_subgrid: args.merge_subgrid,
+            ..PositionParams::default()
+        },
+        select: SelectParams::default(),
+        merge: !args.no_merge,
+        threads: args.progress.threads(),
+        temp_dir: args.temp_dir.clone(),
+        progress: args.progress.mode(),
+    })
+}
+
+/// The isovalue: a number, or `auto` = ISO50 from one extra pass over the file.
+pub fn resolve_iso(text: &str, input: &InputArgs) -> Result<f32> {
+    if text.eq_ignore_ascii_case("auto") {
+        if input.input == "-" {
+            return Err(Error::Usage(
+                "--iso auto needs two passes over the input (one for the histogram) and stdin can be read only once: give --iso VALUE (crease info on the file tells ISO50)".into(),
+            ));
+        }
+        let mut src = input.open()?;
+        let stats = crease::volume::stats::scan(src.as_mut())?.summary();
+        return stats.iso50.map(|v| v as f32).ok_or_else(|| {
+            Error::input(
+                &input.input,
+                "--iso auto: the histogram has no two peaks (background and material) to put ISO50 between; give --iso VALUE",
+            )
+        });
+    }
+    let v: f32 = text
+        .parse()
+        .map_err(|_| Error::Usage(format!("--iso must be a number or auto, got {text:?}")))?;
+    if !v.is_finite() {
+        return Err(Error::Usage(format!("--iso must be a finite number, got {text:?}")));
+    }
+    Ok(v)
+}
+
+fn write_report(
+    path: &PathBuf,
+    info: &VolumeInfo,
+    params: &ExtractParams,
+    args: &ExtractArgs,
+    r: &ExtractReport,
+) -> Result<()> {
+    let g = &info.grid;
+    let value = json!({
+        "input": {"path": info.path, "dims": g.dims, "spacing": g.spacing, "origin": g.origin,
+                  "dtype": info.dtype.name(), "format": info.format},
+        "output": args.output.display().to_string(),
+        "isovalue": params.iso,
+        "method": params.method,
+        "gradient": match (&args.gradients, params.grad.mode) {
+            (Some(_), _) => "file",
+            (None, GradientMode::Reliable) => "reliable",
+            (None, GradientMode::Central) => "central",
+        },
+        "gradient_file": args.gradients,
+        "parameters": {
+            "gradient": params.grad,
+            "position": params.position,
+            "select": params.select,
+            "merge": params.merge,
+            "threads": params.threads,
+        },
+        "gradients": r.gradients,
+        "mesh": r.mesh,
+        "selection": r.selection,
+        "nan_voxels": r.nan_voxels,
+        "data_range": [r.data_min, r.data_max],
+        "timings_s": r.timings_s,
+        "chunk_store_bytes": r.chunk_store_bytes,
+        "sharp_table_entries": r.sharp_table_entries,
+        "peak_rss_bytes": crease::sysinfo::peak_rss_bytes(),
+    });
+    let mut f = AtomicFile::create(path)?;
+    let text = serde_json::to_string_pretty(&value).map_err(|e| Error::Other(e.to_string()))?;
+    f.write_all(text.as_bytes()).map_err(|e| Error::io(path, e))?;
+    f.write_all(b"\n").map_err(|e| Error::io(path, e))?;
+    f.commit()
+}
+
+fn print_summary(args: &ExtractArgs, r: &ExtractReport) {
+    let m = &r.mesh;
+    eprintln!(
+        "crease: {} vertices ({} edge, {} corner), {} triangles -> {} [{:.2} s, peak {} MB]",
+        m.vertices,
+        m.sharp_edge_vertices,
+        m.sharp_corner_vertices,
+        m.triangles,
+        args.output.display(),
+        r.timings_s.total,
+        crease::sysinfo::peak_rss_bytes() / 1_000_000
+    );
+}

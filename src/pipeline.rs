@@ -1,0 +1,971 @@
+//! The streaming pipeline (architecture §2): reader thread → gradient stage →
+//! cube stage → chunk store; then the global selection and the final
+//! merge-and-write pass.
+//!
+//! ```text
+//!  reader thread ──scalar slices (bounded channel)──▶ worker:
+//!     scalar window (ring, ~12 slices)
+//!       ├─ active-cube reach maps per slab ─▶ lazy mask: which vertices any active
+//!       │                                     cube's extended neighbourhood reaches
+//!       ├─ gradient slice g  (RELIABLEGRAD on the mask; ring of 8 slices)
+//!       └─ cube slab c: DMC patches, vertex positions, quads ─▶ ChunkStore (zstd, disk)
+//!                                          └─ sharp candidates ─▶ SharpVertexTable (RAM)
+//!  select (greedy, global) ─▶ merge map ─▶ finalize: triangulate, write mesh
+//! ```
+//!
+//! Slab c (cubes between slices c and c+1) needs gradient slices c−3 … c+4 (the
+//! 8×8×8 subgrid); gradient slice g needs scalar slices g−2 … g+2, and to know
+//! which of its vertices are needed, the active cubes of slabs g−4 … g+3. So the
+//! worker runs about 8 slices behind the reader, and memory is a fixed number of
+//! slices whatever the depth.
+
+use crate::dmc::{SlabDmc, SlabExtractor};
+use crate::error::{Error, Result};
+use crate::grad::{GradParams, GradStats, GradientStage};
+use crate::mesh::{finalize, ChunkStore, FinalStats, MergeMap, MeshSink, QuadRecord, VertexRecord};
+use crate::progress::{Progress, ProgressMode};
+use crate::sharp::select::{cube_key, select, SelectParams, SelectStats, SharpCandidate, SharpVertexTable};
+use crate::sharp::{CubeVertex, GradientSet, GridSamples, PositionParams, Positioner};
+use crate::volume::{Grid, SliceSource, SliceWindow, VolumeWriter};
+use serde::Serialize;
+use std::collections::HashSet;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// How the isosurface vertices are made (architecture §4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// MERGESHARP: DMC, extended-neighbourhood positions, selection, merging.
+    #[default]
+    Mergesharp,
+    /// Dual contouring after Ju et al.: one vertex per active cube from the
+    /// gradient planes of its own 8 corners; no selection, no merging.
+    Dc,
+}
+
+/// Everything `extract` needs to know besides the input.
+#[derive(Clone, Debug)]
+pub struct ExtractParams {
+    /// The isovalue σ.
+    pub iso: f32,
+    /// Reconstruction method.
+    pub method: Method,
+    /// RELIABLEGRAD parameters (mode `Central` for the plain baseline).
+    pub grad: GradParams,
+    /// Vertex positioning parameters.
+    pub position: PositionParams,
+    /// Selection parameters.
+    pub select: SelectParams,
+    /// Select and merge sharp vertices (MERGESHARP); false = plain DMC vertices.
+    pub merge: bool,
+    /// Worker threads for the per-slice stages (≥ 1).
+    pub threads: usize,
+    /// Where the chunk store goes (system temp dir if None).
+    pub temp_dir: Option<PathBuf>,
+    /// Progress display.
+    pub progress: ProgressMode,
+}
+
+impl Default for ExtractParams {
+    fn default() -> Self {
+        ExtractParams {
+            iso: 0.0,
+            method: Method::Mergesharp,
+            grad: GradParams::default(),
+            position: PositionParams::default(),
+            select: SelectParams::default(),
+            merge: true,
+            threads: default_threads(),
+            temp_dir: None,
+            progress: ProgressMode::Auto,
+        }
+    }
+}
+
+/// All cores of the machine (at least 1).
+pub fn default_threads() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
+/// Wall-clock seconds per stage (architecture §3 `timings_s`).
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Timings {
+    /// Reading and decoding the input (reader thread).
+    pub read: f64,
+    /// RELIABLEGRAD (or reading the gradient file).
+    pub gradients: f64,
+    /// DMC and vertex positions.
+    pub positions: f64,
+    /// Global selection of sharp vertices.
+    pub select: f64,
+    /// Merge map, triangulation and writing the mesh.
+    pub merge_write: f64,
+    /// The whole run.
+    pub total: f64,
+}
+
+/// Counts of the mesh stage (architecture §3 `mesh`).
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct MeshCounts {
+    /// Vertices written.
+    pub vertices: u64,
+    /// Triangles written.
+    pub triangles: u64,
+    /// Written vertices classed sharp edge.
+    pub sharp_edge_vertices: u64,
+    /// Written vertices classed sharp corner.
+    pub sharp_corner_vertices: u64,
+    /// Sharp vertices selected.
+    pub selected: u64,
+    /// DMC vertices merged into a selected one.
+    pub merged: u64,
+    /// Triangles dropped because merging made them degenerate.
+    pub degenerate_removed: u64,
+    /// Triangles dropped as duplicates.
+    pub duplicate_removed: u64,
+    /// Active cubes (cubes with a bipolar edge).
+    pub active_cubes: u64,
+    /// DMC vertices before merging.
+    pub dmc_vertices: u64,
+    /// Quads before triangulation.
+    pub quads: u64,
+    /// Cubes whose least-squares point fell back (fewer singular values or centroid).
+    pub fallbacks: u64,
+}
+
+/// What `extract` measured.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ExtractReport {
+    /// RELIABLEGRAD counts (over the lazily computed vertices).
+    pub gradients: GradStats,
+    /// Mesh counts.
+    pub mesh: MeshCounts,
+    /// Selection details.
+    pub selection: SelectStats,
+    /// NaN or infinite samples seen (treated as below the isovalue).
+    pub nan_voxels: u64,
+    /// Smallest finite sample.
+    pub data_min: Option<f64>,
+    /// Largest finite sample.
+    pub data_max: Option<f64>,
+    /// Timings.
+    pub timings_s: Timings,
+    /// Bytes the chunk store took on disk.
+    pub chunk_store_bytes: u64,
+    /// Entries of the sharp-vertex table.
+    pub sharp_table_entries: u64,
+}
+
+/// Slices read by the reader thread, with the time spent reading.
+struct ReadSlice {
+    data: Vec<f32>,
+    nan: u64,
+    min: f32,
+    max: f32,
+}
+
+/// Runs `f` with a reader thread streaming `src`'s slices through a bounded
+/// channel; `f` receives them in order. Returns `f`'s result and the read time.
+fn with_reader<T>(
+    src: &mut dyn SliceSource,
+    f: impl FnOnce(&mut dyn FnMut() -> Result<ReadSlice>, &dyn Fn(Vec<f32>)) -> Result<T>,
+) -> Result<(T, f64)> {
+    let info = src.info().clone();
+    let n = info.grid.slice_len() * info.components;
+    let nz = info.grid.dims[2];
+    let (full_tx, full_rx) = crossbeam_channel::bounded::<Result<ReadSlice>>(3);
+    let (empty_tx, empty_rx) = crossbeam_channel::bounded::<Vec<f32>>(6);
+    std::thread::scope(|scope| {
+        let reader = scope.spawn(move || {
+            let mut busy = Duration::ZERO;
+            for _ in 0..nz {
+                let mut buf = empty_rx.try_recv().unwrap_or_else(|_| vec![0f32; n]);
+                let t0 = Instant::now();
+                let r = src.next_slice(&mut buf);
+                busy += t0.elapsed();
+                let msg = r.map(|()| {
+                    let (mut nan, mut min, mut max) = (0u64, f32::INFINITY, f32::NEG_INFINITY);
+                    for &v in &buf {
+                        if v.is_finite() {
+                            min = min.min(v);
+                            max = max.max(v);
+                        } else {
+                            nan += 1;
+                        }
+                    }
+                    ReadSlice { data: buf, nan, min, max }
+                });
+                let failed = msg.is_err();
+                if full_tx.send(msg).is_err() || failed {
+                    break;
+                }
+            }
+            busy.as_secs_f64()
+        });
+        let mut next = || -> Result<ReadSlice> {
+            full_rx
+                .recv()
+                .map_err(|_| Error::Other("the reader stopped early".into()))?
+        };
+        let give_back = |v: Vec<f32>| {
+            let _ = empty_tx.try_send(v);
+        };
+        let out = f(&mut next, &give_back);
+        drop(full_rx);
+        let read = reader.join().unwrap_or(0.0);
+        out.map(|o| (o, read))
+    })
+}
+
+/// `crease gradients`: RELIABLEGRAD at every vertex, written slice by slice.
+pub fn compute_gradients(
+    src: &mut dyn SliceSource,
+    params: &GradParams,
+    threads: usize,
+    writer: &mut VolumeWriter,
+    progress: ProgressMode,
+) -> Result<(GradStats, Timings)> {
+    params.validate()?;
+    let t_all = Instant::now();
+    let info = src.info().clone();
+    check_scalar(&info.path, info.components)?;
+    let grid = info.grid;
+    let nz = grid.dims[2];
+    let mut stage = GradientStage::new(grid, *params, threads)?;
+    let mut window = SliceWindow::<f32>::new(grid.slice_len(), params.window_capacity(), nz);
+    let mut out = vec![[0f32; 3]; grid.slice_len()];
+    let mut flat = vec![0f32; 3 * grid.slice_len()];
+    let mut stats = GradStats::default();
+    let mut t_grad = Duration::ZERO;
+    let bar = Progress::new(progress, "gradients", nz as u64, "slices");
+    let reach = params.reach();
+    let ((), read) = with_reader(src, |next, give_back| {
+        let mut g = 0usize;
+        for t in 0..nz {
+            let s = next()?;
+            window.push(&s.data);
+            give_back(s.data);
+            while g < nz && (t >= (g + reach).min(nz - 1)) {
+                let t0 = Instant::now();
+                stage.compute_slice(&window, g, None, &mut out, &mut stats)?;
+                t_grad += t0.elapsed();
+                for (f, v) in flat.chunks_exact_mut(3).zip(&out) {
+                    f.copy_from_slice(v);
+                }
+                writer.write_slice(&flat)?;
+                bar.inc(1);
+                g += 1;
+            }
+        }
+        Ok(())
+    })?;
+    bar.finish();
+    let timings = Timings {
+        read,
+        gradients: t_grad.as_secs_f64(),
+        total: t_all.elapsed().as_secs_f64(),
+        ..Timings::default()
+    };
+    Ok((stats, timings))
+}
+
+fn check_scalar(path: &str, components: usize) -> Result<()> {
+    if components != 1 {
+        return Err(Error::input(
+            path,
+            format!("expected a scalar volume, found {components} values per voxel (a gradient file?)"),
+        ));
+    }
+    Ok(())
+}
+
+/// Where the gradients of the cube stage come from.
+enum GradientSource<'a> {
+    /// Computed lazily by RELIABLEGRAD (or central differences).
+    Computed(Box<GradientStage>),
+    /// Read from a `crease gradients` (or the authors') file, slice by slice.
+    File(&'a mut dyn SliceSource, Vec<f32>),
+}
+
+/// The window geometry of one run: how far each stage reaches.
+#[derive(Clone, Copy, Debug)]
+struct Reach {
+    /// Cube c reads vertices c+lo ..= c+hi (per axis) for its planes.
+    lo: i64,
+    hi: i64,
+    /// RELIABLEGRAD reads scalar slices g−grad ..= g+grad.
+    grad: usize,
+}
+
+impl Reach {
+    fn new(params: &ExtractParams) -> Self {
+        let (behind, ahead) = params.position.window_reach();
+        Reach {
+            lo: -(behind as i64),
+            hi: ahead as i64,
+            grad: params.grad.reach(),
+        }
+    }
+    /// The last scalar slice needed before gradient slice g can be computed.
+    fn scalars_for_grad(&self, g: usize) -> usize {
+        g + self.grad.max((1 - self.lo) as usize)
+    }
+    /// Scalar window capacity.
+    fn scalar_capacity(&self) -> usize {
+        let behind = (-self.lo).max(2) as usize;
+        let ahead = self.hi as usize + self.grad.max((1 - self.lo) as usize);
+        behind + ahead + 2
+    }
+    fn grad_capacity(&self) -> usize {
+        (self.hi - self.lo + 1) as usize
+    }
+}
+
+/// GridSamples over the pipeline's windows.
+struct WindowSamples<'a> {
+    dims: [usize; 3],
+    scalars: &'a SliceWindow<f32>,
+    gradients: &'a SliceWindow<[f32; 3]>,
+}
+
+impl WindowSamples<'_> {
+    fn index(&self, v: [i64; 3]) -> Option<(isize, usize)> {
+        let [nx, ny, nz] = self.dims;
+        if v[0] < 0 || v[1] < 0 || v[2] < 0 {
+            return None;
+        }
+        let (x, y, z) = (v[0] as usize, v[1] as usize, v[2] as usize);
+        if x >= nx || y >= ny || z >= nz {
+            return None;
+        }
+        Some((z as isize, x + nx * y))
+    }
+}
+
+impl GridSamples for WindowSamples<'_> {
+    fn scalar(&self, v: [i64; 3]) -> Option<f32> {
+        let (z, i) = self.index(v)?;
+        self.scalars.get(z).map(|s| s[i])
+    }
+
+    fn gradient(&self, v: [i64; 3]) -> Option<[f32; 3]> {
+        let (z, i) = self.index(v)?;
+        self.gradients.get(z).map(|s| s[i])
+    }
+
+    fn row(&self, start: [i64; 3], scalars: &mut [f32], gradients: &mut [[f32; 3]]) -> u32 {
+        let len = scalars.len().min(gradients.len()).min(32);
+        let [nx, ny, nz] = self.dims;
+        let (y, z) = (start[1], start[2]);
+        if y < 0 || z < 0 || y as usize >= ny || z as usize >= nz || len == 0 {
+            return 0;
+        }
+        let x0 = start[0].max(0);
+        let x1 = (start[0] + len as i64).min(nx as i64);
+        if x1 <= x0 {
+            return 0;
+        }
+        let (Some(s), Some(g)) = (self.scalars.get(z as isize), self.gradients.get(z as isize)) else {
+            return 0;
+        };
+        let base = nx * y as usize;
+        let off = (x0 - start[0]) as usize;
+        let cnt = (x1 - x0) as usize;
+        scalars[off..off + cnt].copy_from_slice(&s[base + x0 as usize..base + x1 as usize]);
+        gradients[off..off + cnt].copy_from_slice(&g[base + x0 as usize..base + x1 as usize]);
+        let ones = if cnt >= 32 { u32::MAX } else { (1u32 << cnt) - 1 };
+        ones << off
+    }
+}
+
+/// Per-slab bookkeeping kept for the next slab and for the merge map.
+#[derive(Default)]
+struct SlabCubes {
+    z: usize,
+    /// (cell = x + nx·y, first vertex id, number of vertices), sorted by cell.
+    cubes: Vec<(u32, u64, u8)>,
+}
+
+impl SlabCubes {
+    fn first_id(&self, cell: u32) -> Option<(u64, u8)> {
+        self.cubes
+            .binary_search_by_key(&cell, |c| c.0)
+            .ok()
+            .map(|i| (self.cubes[i].1, self.cubes[i].2))
+    }
+}
+
+/// A cube near a sharp candidate: the only cubes the merge map can touch.
+#[derive(Clone, Copy)]
+struct NearCube {
+    key: u64,
+    first: u64,
+    n: u8,
+}
+
+/// The whole extraction: pass 1 over the volume, selection, final pass.
+///
+/// `gradients`, if given, is a gradient file (3 components, same dims) used
+/// instead of computing RELIABLEGRAD.
+pub fn extract(
+    src: &mut dyn SliceSource,
+    mut gradients: Option<&mut dyn SliceSource>,
+    params: &ExtractParams,
+    sink: &mut dyn MeshSink,
+) -> Result<ExtractReport> {
+    let t_all = Instant::now();
+    let info = src.info().clone();
+    check_scalar(&info.path, info.components)?;
+    if !params.iso.is_finite() {
+        return Err(Error::Usage(format!("the isovalue must be a finite number, got {}", params.iso)));
+    }
+    params.grad.validate()?;
+    let grid = info.grid;
+    if let Some(g) = gradients.as_deref() {
+        let gi = g.info();
+        if gi.components != 3 || gi.grid.dims != grid.dims {
+            return Err(Error::input(
+                &gi.path,
+                format!(
+                    "a gradient file must hold 3 values per voxel on the input's grid {:?}; it has {} on {:?}",
+                    grid.dims, gi.components, gi.grid.dims
+                ),
+            ));
+        }
+    }
+    let mut position = params.position;
+    if params.method == Method::Dc {
+        position.gradient_set = GradientSet::CubeCorners;
+    }
+    let run_params = ExtractParams {
+        position,
+        ..params.clone()
+    };
+    #[allow(clippy::explicit_auto_deref)]
+    let file: Option<&mut dyn SliceSource> = match gradients.as_mut() {
+        Some(g) => Some(&mut **g),
+        None => None,
+    };
+    let mut pass = Pass1::new(grid, &run_params, file)?;
+    let nz = grid.dims[2];
+    let bar = Progress::new(params.progress, "pass 1", nz as u64, "slices");
+    let ((), read) = with_reader(src, |next, give_back| {
+        for t in 0..nz {
+            let s = next()?;
+            pass.report.nan_voxels += s.nan;
+            if s.min <= s.max {
+                let (lo, hi) = (s.min as f64, s.max as f64);
+                pass.report.data_min = Some(pass.report.data_min.map_or(lo, |m| m.min(lo)));
+                pass.report.data_max = Some(pass.report.data_max.map_or(hi, |m| m.max(hi)));
+            }
+            pass.push_scalars(&s.data)?;
+            give_back(s.data);
+            pass.advance(t + 1 == nz)?;
+            bar.inc(1);
+        }
+        Ok(())
+    })?;
+    bar.finish();
+    pass.finish_near(nz.saturating_sub(2));
+    let mut report = pass.report;
+    report.timings_s.read = read;
+
+    // Global selection (paper Section 5).
+    let t_sel = Instant::now();
+    let merge_map = if params.merge && params.method == Method::Mergesharp {
+        let selection = select(&pass.table, grid.dims, &params.select);
+        report.selection = selection.stats;
+        report.mesh.selected = selection.selected.len() as u64;
+        build_merge_map(&pass.table, &selection, &pass.near)?
+    } else {
+        MergeMap::new()
+    };
+    report.mesh.merged = merge_map.sources().count() as u64;
+    report.timings_s.select = t_sel.elapsed().as_secs_f64();
+    report.sharp_table_entries = pass.table.len() as u64;
+    report.chunk_store_bytes = pass.store.stored_bytes();
+
+    let t_fin = Instant::now();
+    let mut counting = ClassCounter { inner: sink, edge: 0, corner: 0 };
+    let fin: FinalStats = finalize(&pass.store, &merge_map, &mut counting)?;
+    report.mesh.vertices = fin.vertices;
+    report.mesh.triangles = fin.triangles;
+    report.mesh.degenerate_removed = fin.degenerate_removed;
+    report.mesh.duplicate_removed = fin.duplicate_removed;
+    report.mesh.sharp_edge_vertices = counting.edge;
+    report.mesh.sharp_corner_vertices = counting.corner;
+    report.timings_s.merge_write = t_fin.elapsed().as_secs_f64();
+    report.timings_s.total = t_all.elapsed().as_secs_f64();
+    Ok(report)
+}
+
+/// The merge map: every vertex of a covered cube → the covering selected vertex;
+/// unselected sharp vertices that survive are written as smooth.
+fn build_merge_map(
+    table: &SharpVertexTable,
+    selection: &crate::sharp::select::Selection,
+    near: &[NearCube],
+) -> Result<MergeMap> {
+    let mut pairs = Vec::new();
+    for c in near {
+        if let Some(&target) = selection.cover.get(&c.key) {
+            for id in c.first..c.first + c.n as u64 {
+                if id != target {
+                    pairs.push((id, target));
+                }
+            }
+        }
+    }
+    let selected: HashSet<u64> = selection.selected.iter().map(|c| c.vertex).collect();
+    let merged: HashSet<u64> = pairs.iter().map(|p| p.0).collect();
+    let overrides: Vec<(u64, u8)> = table
+        .iter()
+        .filter(|c| !selected.contains(&c.vertex) && !merged.contains(&c.vertex))
+        .map(|c| (c.vertex, 0u8))
+        .collect();
+    MergeMap::from_pairs(pairs, overrides)
+}
+
+/// Counts sharp classes on their way to the real sink.
+struct ClassCounter<'a> {
+    inner: &'a mut dyn MeshSink,
+    edge: u64,
+    corner: u64,
+}
+
+impl MeshSink for ClassCounter<'_> {
+    fn begin(&mut self, n_vertices: u64, n_triangles: u64) -> Result<()> {
+        self.inner.begin(n_vertices, n_triangles)
+    }
+    fn vertex(&mut self, pos: [f32; 3], class: u8) -> Result<()> {
+        match class {
+            1 => self.edge += 1,
+            2 => self.corner += 1,
+            _ => {}
+        }
+        self.inner.vertex(pos, class)
+    }
+    fn triangle(&mut self, v: [u32; 3]) -> Result<()> {
+        self.inner.triangle(v)
+    }
+    fn finish(&mut self) -> Result<()> {
+        self.inner.finish()
+    }
+}
+
+/// State of pass 1 (the slab loop).
+struct Pass1<'a> {
+    grid: Grid,
+    params: ExtractParams,
+    reach: Reach,
+    scalars: SliceWindow<f32>,
+    grads: SliceWindow<[f32; 3]>,
+    source: GradientSource<'a>,
+    /// Per slab (ring): which vertices of a slice the slab's active cubes reach.
+    reach_maps: Vec<(usize, Vec<bool>)>,
+    /// Per slice (ring): sample ≥ iso.
+    above: Vec<(usize, Vec<bool>)>,
+    mask: Vec<bool>,
+    next_grad: usize,
+    next_slab: usize,
+    loaded: usize,
+    extractor: SlabExtractor,
+    dmc: SlabDmc,
+    positioners: Vec<Positioner>,
+    store: ChunkStore,
+    table: SharpVertexTable,
+    next_id: u64,
+    prev: SlabCubes,
+    cur: SlabCubes,
+    /// Candidate cells dilated by one cube, per slab (ring of 3).
+    near_sets: [(usize, HashSet<u32>); 3],
+    near: Vec<NearCube>,
+    report: ExtractReport,
+    vertices: Vec<VertexRecord>,
+    quads: Vec<QuadRecord>,
+    results: Vec<Vec<CubeVertex>>,
+}
+
+impl<'a> Pass1<'a> {
+    fn new(grid: Grid, params: &ExtractParams, file: Option<&'a mut dyn SliceSource>) -> Result<Self> {
+        let reach = Reach::new(params);
+        let nz = grid.dims[2];
+        let n = grid.slice_len();
+        let source = match file {
+            Some(f) => GradientSource::File(f, vec![0f32; 3 * n]),
+            None => GradientSource::Computed(Box::new(GradientStage::new(grid, params.grad, params.threads)?)),
+        };
+        let threads = params.threads.max(1);
+        let positioner = Positioner::new(grid, params.iso, params.position)?;
+        let maps = (reach.hi - reach.lo + 2) as usize;
+        Ok(Pass1 {
+            grid,
+            params: params.clone(),
+            reach,
+            scalars: SliceWindow::new(n, reach.scalar_capacity(), nz),
+            grads: SliceWindow::new(n, reach.grad_capacity(), nz),
+            source,
+            reach_maps: (0..maps).map(|_| (usize::MAX, vec![false; n])).collect(),
+            above: (0..2).map(|_| (usize::MAX, vec![false; n])).collect(),
+            mask: vec![false; n],
+            next_grad: 0,
+            next_slab: 0,
+            loaded: 0,
+            extractor: SlabExtractor::new(grid.dims, params.iso)?,
+            dmc: SlabDmc::default(),
+            positioners: vec![positioner; threads],
+            store: ChunkStore::create(params.temp_dir.as_deref())?,
+            table: SharpVertexTable::new(),
+            next_id: 0,
+            prev: SlabCubes::default(),
+            cur: SlabCubes::default(),
+            near_sets: Default::default(),
+            near: Vec::new(),
+            report: ExtractReport::default(),
+            vertices: Vec::new(),
+            quads: Vec::new(),
+            results: vec![Vec::new(); threads],
+        })
+    }
+
+    fn nz(&self) -> usize {
+        self.grid.dims[2]
+    }
+
+    /// Adds the next scalar slice and the reach map of the slab it completes.
+    fn push_scalars(&mut self, data: &[f32]) -> Result<()> {
+        let z = self.loaded;
+        self.scalars.push(data);
+        self.loaded += 1;
+        let iso = self.params.iso;
+        let slot = z % 2;
+        self.above[slot].0 = z;
+        for (a, &v) in self.above[slot].1.iter_mut().zip(data) {
+            *a = v >= iso;
+        }
+        if z >= 1 {
+            self.compute_reach_map(z - 1);
+        }
+        Ok(())
+    }
+
+    /// Marks the vertices of a slice that the extended neighbourhoods of slab
+    /// s's active cubes reach in x and y (offsets lo ..= hi from each cube).
+    fn compute_reach_map(&mut self, s: usize) {
+        let [nx, ny, _] = self.grid.dims;
+        let (lo, hi) = (self.reach.lo, self.reach.hi);
+        let slot = s % self.reach_maps.len();
+        let (a, b) = (&self.above[s % 2].1, &self.above[(s + 1) % 2].1);
+        // Active cubes of slab s, then dilated along x, then along y.
+        let mut active_rows = vec![false; ny];
+        let mut xdil = vec![false; nx * ny];
+        let mut act = vec![false; nx];
+        for cy in 0..ny - 1 {
+            let mut any = false;
+            for (cx, act_x) in act.iter_mut().enumerate().take(nx - 1) {
+                let i = cx + nx * cy;
+                let v = [a[i], a[i + 1], a[i + nx], a[i + nx + 1], b[i], b[i + 1], b[i + nx], b[i + nx + 1]];
+                let all = v.iter().all(|&x| x);
+                let none = v.iter().all(|&x| !x);
+                *act_x = !(all || none);
+                any |= *act_x;
+            }
+            if !any {
+                continue;
+            }
+            active_rows[cy] = true;
+            for (cx, &active) in act.iter().enumerate().take(nx - 1) {
+                if active {
+                    let x0 = (cx as i64 + lo).max(0) as usize;
+                    let x1 = ((cx as i64 + hi) as usize).min(nx - 1);
+                    xdil[nx * cy + x0..=nx * cy + x1].fill(true);
+                }
+            }
+        }
+        let map = &mut self.reach_maps[slot];
+        map.0 = s;
+        map.1.fill(false);
+        for cy in 0..ny - 1 {
+            if !active_rows[cy] {
+                continue;
+            }
+            let y0 = (cy as i64 + lo).max(0) as usize;
+            let y1 = ((cy as i64 + hi) as usize).min(ny - 1);
+            for y in y0..=y1 {
+                for x in 0..nx {
+                    map.1[x + nx * y] |= xdil[x + nx * cy];
+                }
+            }
+        }
+    }
+
+    /// Runs every cube slab and gradient slice whose inputs are now available,
+    /// never computing a gradient slice the gradient window could not keep until
+    /// the slabs that need it are done.
+    fn advance(&mut self, at_end: bool) -> Result<()> {
+        let nz = self.nz();
+        let last_loaded = self.loaded - 1;
+        loop {
+            let c = self.next_slab;
+            if c + 1 < nz {
+                let need_grad = (c as i64 + self.reach.hi).min(nz as i64 - 1) as usize;
+                let need_scalar = (c + 2).min(nz - 1);
+                if self.next_grad > need_grad && (at_end || last_loaded >= need_scalar) {
+                    self.slab(c)?;
+                    self.next_slab += 1;
+                    continue;
+                }
+            }
+            let g = self.next_grad;
+            let room = (g as i64) <= c as i64 + self.reach.hi;
+            let ready = at_end || last_loaded >= self.reach.scalars_for_grad(g).min(nz - 1);
+            if g < nz && room && ready {
+                self.gradient_slice(g)?;
+                self.next_grad += 1;
+                continue;
+            }
+            return Ok(());
+        }
+    }
+
+    /// Computes (or reads) gradient slice g, only where an active cube can reach.
+    fn gradient_slice(&mut self, g: usize) -> Result<()> {
+        let t0 = Instant::now();
+        let nz = self.nz();
+        // Lazy mask: OR of the reach maps of slabs g−hi ..= g−lo.
+        let first = (g as i64 - self.reach.hi).max(0) as usize;
+        let last = ((g as i64 - self.reach.lo) as usize).min(nz - 2);
+        self.mask.fill(false);
+        let mut any = false;
+        for s in first..=last {
+            let (sz, map) = &self.reach_maps[s % self.reach_maps.len()];
+            debug_assert_eq!(*sz, s, "reach map of slab {s} missing");
+            if *sz == s {
+                for (m, &r) in self.mask.iter_mut().zip(map) {
+                    *m |= r;
+                }
+                any |= map.iter().any(|&r| r);
+            }
+        }
+        let mask = &self.mask;
+        let stats = &mut self.report.gradients;
+        let scalars = &self.scalars;
+        let result: Result<()> = match &mut self.source {
+            GradientSource::Computed(stage) => self.grads.push_with(|out| {
+                if any {
+                    stage.compute_slice(scalars, g, Some(mask), out, stats)
+                } else {
+                    out.fill([0.0; 3]);
+                    Ok(())
+                }
+            }),
+            GradientSource::File(f, buf) => {
+                f.next_slice(buf)?;
+                self.grads.push_with(|out| {
+                    for (o, v) in out.iter_mut().zip(buf.chunks_exact(3)) {
+                        *o = [v[0], v[1], v[2]];
+                    }
+                    Ok(())
+                })
+            }
+        };
+        result?;
+        self.report.timings_s.gradients += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Cube slab c: DMC, positions, vertex ids, quads, sharp candidates.
+    fn slab(&mut self, c: usize) -> Result<()> {
+        let t0 = Instant::now();
+        self.extractor.extract(&self.scalars, c, &mut self.dmc)?;
+        self.position_cubes()?;
+        let nx = self.grid.dims[0];
+        // Vertex ids and records.
+        std::mem::swap(&mut self.prev, &mut self.cur);
+        self.cur.z = c;
+        self.cur.cubes.clear();
+        self.vertices.clear();
+        let dc = self.params.method == Method::Dc;
+        let candidates = self.params.merge && self.params.method == Method::Mergesharp;
+        let mut near_cells = Vec::new();
+        let mut results = self.results.iter().flat_map(|r| r.iter());
+        for cube in &self.dmc.cubes {
+            let cell = cube.cube[0] + (nx as u32) * cube.cube[1];
+            let first = self.next_id;
+            let nverts = if dc { 1 } else { cube.patches };
+            self.cur.cubes.push((cell, first, nverts));
+            let mut head = None;
+            for _ in 0..nverts {
+                let v = results
+                    .next()
+                    .ok_or_else(|| Error::Other("internal: fewer positions than vertices".into()))?;
+                head.get_or_insert(*v);
+                let class = if nverts == 1 { v.class.sharp_flag() } else { 0 };
+                self.vertices.push(VertexRecord {
+                    pos: [v.position[0] as f32, v.position[1] as f32, v.position[2] as f32],
+                    class,
+                });
+                if v.fell_back() {
+                    self.report.mesh.fallbacks += 1;
+                }
+            }
+            if let Some(v) = head.filter(|v| candidates && nverts == 1 && v.is_candidate()) {
+                let u = self.grid.to_unit(v.position);
+                self.table.push(SharpCandidate {
+                    vertex: first,
+                    cube: cube.cube,
+                    corner: v.rank >= 3,
+                    linf: v.linf_dist as f32,
+                    unit_pos: [u[0] as f32, u[1] as f32, u[2] as f32],
+                });
+                near_cells.push(cell);
+            }
+            self.next_id += nverts as u64;
+        }
+        self.report.mesh.active_cubes += self.dmc.cubes.len() as u64;
+        // Quads: patch refs → vertex ids (slabs c−1 and c).
+        self.quads.clear();
+        for q in &self.dmc.quads {
+            let mut v = [0u64; 4];
+            for (k, p) in q.iter().enumerate() {
+                let cell = p.cube[0] + (nx as u32) * p.cube[1];
+                let slab = if p.cube[2] as usize == c { &self.cur } else { &self.prev };
+                let (first, n) = slab.first_id(cell).filter(|_| slab.z == p.cube[2] as usize).ok_or_else(|| {
+                    Error::Other(format!("internal: quad refers to inactive cube {:?}", p.cube))
+                })?;
+                v[k] = first + if n == 1 { 0 } else { p.patch as u64 };
+            }
+            self.quads.push(QuadRecord { v });
+        }
+        self.report.mesh.dmc_vertices += self.vertices.len() as u64;
+        self.report.mesh.quads += self.quads.len() as u64;
+        self.store.write_slab(c, &self.vertices, &self.quads)?;
+        self.update_near(c, &near_cells);
+        self.report.timings_s.positions += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Positions every active cube of the slab, split across threads by
+    /// contiguous runs of cubes (deterministic: each cube's result depends only
+    /// on the data).
+    fn position_cubes(&mut self) -> Result<()> {
+        let cubes = &self.dmc.cubes;
+        let threads = self.results.len();
+        let per = chunk_len(cubes.len(), threads);
+        let samples = WindowSamples {
+            dims: self.grid.dims,
+            scalars: &self.scalars,
+            gradients: &self.grads,
+        };
+        let dc = self.params.method == Method::Dc;
+        let work = |pos: &mut Positioner, chunk: &[crate::dmc::ActiveCube], out: &mut Vec<CubeVertex>| -> Result<()> {
+            out.clear();
+            for cube in chunk {
+                let idx = [cube.cube[0] as i64, cube.cube[1] as i64, cube.cube[2] as i64];
+                if cube.patches == 1 || dc {
+                    out.push(pos.position(&samples, idx)?);
+                } else {
+                    let patches = cube.case.patches();
+                    for p in 0..cube.patches as usize {
+                        let x = pos.patch_centroid(&samples, idx, patches.patch_loop(p))?;
+                        out.push(smooth_vertex(x));
+                    }
+                }
+            }
+            Ok(())
+        };
+        if threads <= 1 || cubes.len() < 64 {
+            for r in self.results.iter_mut().skip(1) {
+                r.clear();
+            }
+            return work(&mut self.positioners[0], cubes, &mut self.results[0]);
+        }
+        let results = &mut self.results;
+        let positioners = &mut self.positioners;
+        std::thread::scope(|s| {
+            let handles: Vec<_> = cubes
+                .chunks(per)
+                .zip(results.iter_mut())
+                .zip(positioners.iter_mut())
+                .map(|((chunk, out), pos)| s.spawn(move || work(pos, chunk, out)))
+                .collect();
+            handles
+                .into_iter()
+                .try_for_each(|h| h.join().unwrap_or_else(|_| Err(Error::Other("a positioning thread panicked".into()))))
+        })
+    }
+
+    /// Remembers which cubes lie next to a sharp candidate, so the merge map
+    /// can be built without keeping every cube.
+    fn update_near(&mut self, c: usize, cells: &[u32]) {
+        let nx = self.grid.dims[0] as i64;
+        let ny = self.grid.dims[1] as i64;
+        for dz in [-1i64, 0, 1] {
+            let s = c as i64 + dz;
+            if s < 0 {
+                continue;
+            }
+            let slot = (s as usize) % 3;
+            if self.near_sets[slot].0 != s as usize {
+                self.near_sets[slot] = (s as usize, HashSet::new());
+            }
+            let set = &mut self.near_sets[slot].1;
+            for &cell in cells {
+                let (x, y) = (cell as i64 % nx, cell as i64 / nx);
+                for yy in (y - 1).max(0)..=(y + 1).min(ny - 2) {
+                    for xx in (x - 1).max(0)..=(x + 1).min(nx - 2) {
+                        set.insert((xx + nx * yy) as u32);
+                    }
+                }
+            }
+        }
+        if c >= 1 {
+            self.finish_near(c - 1);
+        }
+    }
+
+    /// Slab s's near set is complete (slabs s−1, s, s+1 are done): keep its
+    /// cubes that lie in it.
+    fn finish_near(&mut self, s: usize) {
+        let slab = if self.prev.z == s { &self.prev } else if self.cur.z == s { &self.cur } else { return };
+        let slot = s % 3;
+        if self.near_sets[slot].0 != s || self.near_sets[slot].1.is_empty() {
+            return;
+        }
+        let set = &self.near_sets[slot].1;
+        let plane = (self.grid.dims[0] * self.grid.dims[1]) as u64;
+        for &(cell, first, n) in &slab.cubes {
+            if set.contains(&cell) {
+                let nx = self.grid.dims[0] as u32;
+                let key = cube_key([cell % nx, cell / nx, s as u32], self.grid.dims);
+                debug_assert_eq!(key, cell as u64 + plane * s as u64);
+                self.near.push(NearCube { key, first, n });
+            }
+        }
+        self.near_sets[slot].1.clear();
+    }
+}
+
+fn chunk_len(n: usize, threads: usize) -> usize {
+    if threads <= 1 || n < 64 {
+        n.max(1)
+    } else {
+        n.div_ceil(threads).max(1)
+    }
+}
+
+fn smooth_vertex(x: [f64; 3]) -> CubeVertex {
+    CubeVertex {
+        position: x,
+        class: crate::sharp::VertexClass::Smooth,
+        rank: 0,
+        linf_dist: 0.0,
+        edge_dir: [0.0; 3],
+        num_gradients: 0,
+        singular_values: [0.0; 3],
+        fallback: crate::sharp::Fallback::None,
+    }
+}

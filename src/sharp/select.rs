@@ -1,0 +1,380 @@
+//! Selection of sharp vertices and the merge map (MERGESHARP's second and fourth
+//! steps, paper Section 5).
+//!
+//! In: the [`SharpVertexTable`], a compact list of every cube whose vertex
+//! MERGESHARP classed as a sharp edge or corner (gathered during the streaming
+//! pass; small, because sharp features are curves). Out: a [`Selection`]: the
+//! selected vertices, and for every cube covered by a selected cube the vertex
+//! its own vertices merge into.
+//!
+//! Greedy, global, deterministic: corners before edges; within a class, vertices
+//! closer to their cube centre (τ-space L∞) first; ties by cube index. A selected
+//! cube covers its 26 neighbours; a covered cube is never selected, and is merged
+//! into the first cube that covered it. A candidate is skipped when
+//! * its cube touches the grid boundary (the surface may be open there),
+//! * its point lies outside the 3×3×3 block of cubes around it (`max_linf`, it
+//!   would be merged with cubes it does not touch),
+//! * its point lies inside a cube already covered by another selected cube,
+//! * selecting it would create a degenerate triangle with two already selected
+//!   vertices: when the three cubes' 3×3×3 blocks overlap pairwise their merged
+//!   vertices become a triangle of the mesh, and if that triangle has an angle
+//!   above `max_triangle_angle_deg` it is (nearly) zero-area.
+
+use std::collections::HashMap;
+
+/// A cube's sharp vertex, as the selection needs it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SharpCandidate {
+    /// Global id of the cube's (single) vertex.
+    pub vertex: u64,
+    /// Cube index (its lowest corner).
+    pub cube: [u32; 3],
+    /// True for a corner (3 large singular values), false for an edge (2).
+    pub corner: bool,
+    /// τ-space L∞ distance of the point from the cube centre.
+    pub linf: f32,
+    /// The point in unit-grid (τ-space) coordinates.
+    pub unit_pos: [f32; 3],
+}
+
+/// Every sharp candidate of the volume, gathered slab by slab.
+#[derive(Clone, Debug, Default)]
+pub struct SharpVertexTable {
+    entries: Vec<SharpCandidate>,
+}
+
+impl SharpVertexTable {
+    /// An empty table.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds one candidate.
+    pub fn push(&mut self, c: SharpCandidate) {
+        self.entries.push(c);
+    }
+
+    /// Number of candidates.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// True if there is no candidate.
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// The candidates in the order they were added.
+    pub fn iter(&self) -> impl Iterator<Item = &SharpCandidate> {
+        self.entries.iter()
+    }
+
+    /// Bytes of memory the table holds.
+    pub fn memory_bytes(&self) -> usize {
+        self.entries.capacity() * std::mem::size_of::<SharpCandidate>()
+    }
+}
+
+/// Tunables of the selection.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct SelectParams {
+    /// Largest τ-space L∞ distance of a selected point from its cube centre.
+    pub max_linf: f32,
+    /// A would-be triangle with an angle above this is degenerate.
+    pub max_triangle_angle_deg: f32,
+}
+
+impl Default for SelectParams {
+    fn default() -> Self {
+        SelectParams {
+            max_linf: 1.5,
+            max_triangle_angle_deg: 140.0,
+        }
+    }
+}
+
+/// Why candidates were not selected (for the report).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct SelectStats {
+    /// Candidates examined.
+    pub candidates: u64,
+    /// Selected vertices.
+    pub selected: u64,
+    /// Skipped: their cube was covered already.
+    pub covered: u64,
+    /// Skipped: cube on the grid boundary.
+    pub boundary: u64,
+    /// Skipped: point outside the 3×3×3 block.
+    pub far: u64,
+    /// Skipped: point inside another selected cube's cover.
+    pub covered_point: u64,
+    /// Skipped: would make a degenerate triangle.
+    pub degenerate: u64,
+}
+
+/// The outcome: what is selected and what merges where.
+#[derive(Clone, Debug, Default)]
+pub struct Selection {
+    /// Selected candidates, in selection order.
+    pub selected: Vec<SharpCandidate>,
+    /// Cube key → vertex id of the selected cube that covers it (including the
+    /// selected cube itself).
+    pub cover: HashMap<u64, u64>,
+    /// Counts.
+    pub stats: SelectStats,
+}
+
+/// Linear key of a cube in a grid of `dims` vertices.
+pub fn cube_key(cube: [u32; 3], dims: [usize; 3]) -> u64 {
+    let (nx, ny) = (dims[0] as u64, dims[1] as u64);
+    cube[0] as u64 + nx * (cube[1] as u64 + ny * cube[2] as u64)
+}
+
+fn linf_cubes(a: [u32; 3], b: [u32; 3]) -> u32 {
+    (0..3).map(|d| a[d].abs_diff(b[d])).max().unwrap_or(0)
+}
+
+/// Largest angle (degrees) of the triangle (a, b, c); 180 for coincident points.
+fn max_angle_deg(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> f32 {
+    let sub = |p: [f32; 3], q: [f32; 3]| [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+    let angle = |u: [f32; 3], v: [f32; 3]| {
+        let dot = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+        let nu = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+        let nv = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if nu < 1e-6 || nv < 1e-6 {
+            180.0
+        } else {
+            (dot / (nu * nv)).clamp(-1.0, 1.0).acos().to_degrees()
+        }
+    };
+    let aa = angle(sub(b, a), sub(c, a));
+    let bb = angle(sub(a, b), sub(c, b));
+    let cc = angle(sub(a, c), sub(b, c));
+    aa.max(bb).max(cc)
+}
+
+/// The greedy selection over the whole table (paper Section 5).
+pub fn select(table: &SharpVertexTable, dims: [usize; 3], params: &SelectParams) -> Selection {
+    let mut order: Vec<&SharpCandidate> = table.entries.iter().collect();
+    // Corners first, then closer to the cube centre, then by cube index: a total,
+    // deterministic order.
+    order.sort_by(|a, b| {
+        b.corner
+            .cmp(&a.corner)
+            .then(a.linf.total_cmp(&b.linf))
+            .then(cube_key(a.cube, dims).cmp(&cube_key(b.cube, dims)))
+    });
+    let mut sel = Selection::default();
+    // Selected cubes by coarse bucket (cube / 4) for the neighbourhood search.
+    let mut buckets: HashMap<[u32; 3], Vec<usize>> = HashMap::new();
+    for c in order {
+        sel.stats.candidates += 1;
+        let key = cube_key(c.cube, dims);
+        if sel.cover.contains_key(&key) {
+            sel.stats.covered += 1;
+            continue;
+        }
+        let on_boundary = (0..3).any(|d| c.cube[d] == 0 || c.cube[d] as usize + 2 >= dims[d]);
+        if on_boundary {
+            sel.stats.boundary += 1;
+            continue;
+        }
+        if c.linf >= params.max_linf {
+            sel.stats.far += 1;
+            continue;
+        }
+        let home = point_cube(c.unit_pos, dims);
+        if home.is_some_and(|h| h != c.cube && sel.cover.contains_key(&cube_key(h, dims))) {
+            sel.stats.covered_point += 1;
+            continue;
+        }
+        let near = selected_near(&sel.selected, &buckets, c.cube, 2);
+        if makes_degenerate_triangle(&sel.selected, &near, c, params.max_triangle_angle_deg) {
+            sel.stats.degenerate += 1;
+            continue;
+        }
+        let idx = sel.selected.len();
+        sel.selected.push(*c);
+        buckets.entry(bucket_of(c.cube)).or_default().push(idx);
+        cover_neighbours(&mut sel.cover, c, dims);
+        sel.stats.selected += 1;
+    }
+    sel
+}
+
+fn bucket_of(cube: [u32; 3]) -> [u32; 3] {
+    [cube[0] / 4, cube[1] / 4, cube[2] / 4]
+}
+
+/// Indices of selected cubes within L∞ distance `r` (≤ 4) of `cube`.
+fn selected_near(
+    selected: &[SharpCandidate],
+    buckets: &HashMap<[u32; 3], Vec<usize>>,
+    cube: [u32; 3],
+    r: u32,
+) -> Vec<usize> {
+    let b = bucket_of(cube);
+    let mut out = Vec::new();
+    for dz in -1i64..=1 {
+        for dy in -1i64..=1 {
+            for dx in -1i64..=1 {
+                let nb = [b[0] as i64 + dx, b[1] as i64 + dy, b[2] as i64 + dz];
+                if nb.iter().any(|&v| v < 0) {
+                    continue;
+                }
+                let nb = [nb[0] as u32, nb[1] as u32, nb[2] as u32];
+                if let Some(list) = buckets.get(&nb) {
+                    out.extend(
+                        list.iter()
+                            .copied()
+                            .filter(|&i| linf_cubes(selected[i].cube, cube) <= r),
+                    );
+                }
+            }
+        }
+    }
+    out.sort_unstable();
+    out
+}
+
+/// True if `c` with two already selected, pairwise-overlapping neighbours would
+/// form a triangle with an angle above the limit.
+fn makes_degenerate_triangle(
+    selected: &[SharpCandidate],
+    near: &[usize],
+    c: &SharpCandidate,
+    max_angle: f32,
+) -> bool {
+    for (n, &i) in near.iter().enumerate() {
+        for &j in &near[n + 1..] {
+            let (a, b) = (&selected[i], &selected[j]);
+            if linf_cubes(a.cube, b.cube) <= 2
+                && max_angle_deg(a.unit_pos, b.unit_pos, c.unit_pos) > max_angle
+            {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+/// The cube containing a unit-grid point, if it is inside the grid.
+fn point_cube(p: [f32; 3], dims: [usize; 3]) -> Option<[u32; 3]> {
+    let mut out = [0u32; 3];
+    for d in 0..3 {
+        let f = p[d].floor();
+        if !(f >= 0.0 && (f as usize) + 1 < dims[d]) {
+            return None;
+        }
+        out[d] = f as u32;
+    }
+    Some(out)
+}
+
+/// Marks `c`'s cube and its 26 neighbours covered by `c` (first cover wins).
+fn cover_neighbours(cover: &mut HashMap<u64, u64>, c: &SharpCandidate, dims: [usize; 3]) {
+    for dz in -1i64..=1 {
+        for dy in -1i64..=1 {
+            for dx in -1i64..=1 {
+                let n = [
+                    c.cube[0] as i64 + dx,
+                    c.cube[1] as i64 + dy,
+                    c.cube[2] as i64 + dz,
+                ];
+                if (0..3).any(|d| n[d] < 0 || n[d] as usize + 1 >= dims[d]) {
+                    continue;
+                }
+                let key = cube_key([n[0] as u32, n[1] as u32, n[2] as u32], dims);
+                cover.entry(key).or_insert(c.vertex);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cand(vertex: u64, cube: [u32; 3], corner: bool, linf: f32) -> SharpCandidate {
+        let unit_pos = [
+            cube[0] as f32 + 0.5,
+            cube[1] as f32 + 0.5,
+            cube[2] as f32 + 0.5,
+        ];
+        SharpCandidate {
+            vertex,
+            cube,
+            corner,
+            linf,
+            unit_pos,
+        }
+    }
+
+    const DIMS: [usize; 3] = [40, 40, 40];
+
+    #[test]
+    fn corners_win_over_edges_and_cover_their_neighbours() {
+        let mut t = SharpVertexTable::new();
+        t.push(cand(1, [10, 10, 10], false, 0.0));
+        t.push(cand(2, [11, 10, 10], true, 0.4));
+        let s = select(&t, DIMS, &SelectParams::default());
+        assert_eq!(s.selected.len(), 1);
+        assert_eq!(s.selected[0].vertex, 2);
+        assert_eq!(s.cover[&cube_key([10, 10, 10], DIMS)], 2);
+        assert_eq!(s.stats.covered, 1);
+    }
+
+    #[test]
+    fn closer_to_the_centre_is_preferred() {
+        let mut t = SharpVertexTable::new();
+        t.push(cand(1, [10, 10, 10], false, 0.3));
+        t.push(cand(2, [11, 10, 10], false, 0.1));
+        let s = select(&t, DIMS, &SelectParams::default());
+        assert_eq!(s.selected[0].vertex, 2);
+    }
+
+    #[test]
+    fn an_edge_chain_selects_every_other_cube() {
+        let mut t = SharpVertexTable::new();
+        for x in 2..20u32 {
+            t.push(cand(x as u64, [x, 10, 10], false, 0.0));
+        }
+        let s = select(&t, DIMS, &SelectParams::default());
+        let xs: Vec<u32> = s.selected.iter().map(|c| c.cube[0]).collect();
+        assert_eq!(xs, (2..20).step_by(2).collect::<Vec<_>>());
+        // No two selected vertices cover each other.
+        for a in &s.selected {
+            for b in &s.selected {
+                if a.vertex != b.vertex {
+                    assert!(linf_cubes(a.cube, b.cube) >= 2);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn boundary_and_far_cubes_are_never_selected() {
+        let mut t = SharpVertexTable::new();
+        t.push(cand(1, [0, 10, 10], true, 0.0));
+        t.push(cand(2, [38, 10, 10], true, 0.0));
+        t.push(cand(3, [20, 20, 20], true, 1.6));
+        let s = select(&t, DIMS, &SelectParams::default());
+        assert!(s.selected.is_empty());
+        assert_eq!((s.stats.boundary, s.stats.far), (2, 1));
+    }
+
+    #[test]
+    fn a_vertex_between_two_selected_ones_on_a_line_is_degenerate() {
+        let mut t = SharpVertexTable::new();
+        t.push(cand(1, [10, 10, 10], true, 0.0));
+        t.push(cand(2, [12, 10, 10], true, 0.0));
+        // Cube (11,11,10) is covered; put a candidate two cubes away from both
+        // whose point lies on the line between them.
+        let mut c = cand(3, [11, 12, 10], false, 0.4);
+        c.unit_pos = [11.5, 10.5, 10.5];
+        t.push(c);
+        let s = select(&t, DIMS, &SelectParams::default());
+        assert_eq!(s.selected.len(), 2);
+        assert_eq!(s.stats.degenerate + s.stats.covered_point, 1);
+    }
+}
