@@ -14,6 +14,10 @@ pub mod dmc;
 pub mod error;
 pub mod mesh;
 pub mod output;
+pub mod pipeline;
+pub mod progress;
+pub mod sharp;
+pub mod sysinfo;
 pub mod volume;
 
 pub use error::{Error, Result};

@@ -1,0 +1,185 @@
+//! MERGESHARP vertex positions (paper Sections 5 and 6): one point per active
+//! cube, placed by least squares on the isovalue planes of nearby gradients and
+//! classified smooth / sharp edge / sharp corner by the singular values of their
+//! normals.
+//!
+//! In: scalars and (RELIABLEGRAD) gradients around a cube, read through the
+//! [`GridSamples`] trait, the [`Grid`](crate::volume::Grid) geometry, the
+//! isovalue and [`PositionParams`]. Out: a [`CubeVertex`] per cube (world
+//! position, class, rank k, τ-space distance from the cube centre, edge
+//! direction, what fallback was used). Pure algorithms: no I/O, no threads; the
+//! streaming pipeline implements [`GridSamples`] over its sliding windows, tests
+//! use [`ArraySamples`].
+//!
+//! ```text
+//!  cube c ─▶ gradient set (neighbourhood.rs)            ─▶ least squares (position.rs)
+//!            Extended, Section 6 (default):                 planes n·x = d, n = g/|g|
+//!              8×8×8 subgrid around c                       σ of [n] via eig(Σ n nᵀ)
+//!              (a) endpoint of a bipolar edge               k = #{σ/σmax ≥ 0.1}
+//!              (b) π_v meets the 3×3×3 cubes around c       x = x0 + A⁺_k (b − A x0)
+//!              (c) v ∈ Q_c or on the boundary of G′         far? retry k−1 … 1, then x0
+//!            CubeCorners (dual contouring baseline)
+//! ```
+//!
+//! Only the routines of the paper's first MERGESHARP step live here; selection
+//! and merging of sharp vertices are separate stages.
+
+mod neighbourhood;
+mod position;
+mod samples;
+pub mod select;
+
+#[cfg(test)]
+mod bench;
+#[cfg(test)]
+mod tests;
+
+pub use neighbourhood::{GradientSelector, SelectedGradient, SelectionStats, MAX_MERGE_SUBGRID};
+pub use position::{CubeVertex, Fallback, Positioner, VertexClass};
+pub use samples::ArraySamples;
+
+use crate::error::{Error, Result};
+use serde::Serialize;
+
+/// Read access to the data around a cube: what the positioning needs from the
+/// volume, so the streaming pipeline (sliding windows) and tests (small arrays)
+/// can both feed it.
+///
+/// `v` is a grid vertex index (x, y, z), possibly off the grid.
+pub trait GridSamples {
+    /// The scalar value at grid vertex `v`, or `None` if `v` is off the grid.
+    fn scalar(&self, v: [i64; 3]) -> Option<f32>;
+
+    /// The world-space gradient at `v`, `None` if `v` is off the grid. `(0,0,0)`
+    /// means RELIABLEGRAD rejected it (or it is unknown); a gradient with a
+    /// non-finite component is treated the same way.
+    fn gradient(&self, v: [i64; 3]) -> Option<[f32; 3]>;
+
+    /// Reads the run of `scalars.len()` (≤ 32, = `gradients.len()`) vertices
+    /// starting at `start` along +x: `scalars[i]`, `gradients[i]` for vertex
+    /// `start + (i, 0, 0)`. Returns a mask with bit i set iff that vertex is on
+    /// the grid (entries off the grid are left unspecified). The extended
+    /// neighbourhood reads its whole subgrid this way, so sources that hold
+    /// rows contiguously should override this per-vertex default with a copy.
+    fn row(&self, start: [i64; 3], scalars: &mut [f32], gradients: &mut [[f32; 3]]) -> u32 {
+        let mut on = 0u32;
+        let len = scalars.len().min(gradients.len()).min(32);
+        for i in 0..len {
+            let v = [start[0].saturating_add(i as i64), start[1], start[2]];
+            if let Some(s) = self.scalar(v) {
+                on |= 1 << i;
+                scalars[i] = s;
+                gradients[i] = self.gradient(v).unwrap_or([0.0; 3]);
+            }
+        }
+        on
+    }
+}
+
+impl<T: GridSamples + ?Sized> GridSamples for &T {
+    fn scalar(&self, v: [i64; 3]) -> Option<f32> {
+        (**self).scalar(v)
+    }
+
+    fn gradient(&self, v: [i64; 3]) -> Option<[f32; 3]> {
+        (**self).gradient(v)
+    }
+
+    fn row(&self, start: [i64; 3], scalars: &mut [f32], gradients: &mut [[f32; 3]]) -> u32 {
+        (**self).row(start, scalars, gradients)
+    }
+}
+
+/// Which grid-vertex gradients give the planes of a cube's least squares.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GradientSet {
+    /// The extended neighbourhood of paper Section 6 (MERGESHARP's default):
+    /// bipolar-edge vertices of the `merge_subgrid`³ subgrid whose planes meet
+    /// the 3×3×3 cubes around c, taken from c's corners or, where those are
+    /// zero, from the boundary of the zero region grown from them.
+    #[default]
+    Extended,
+    /// Only the 8 corners of c with a nonzero gradient: the dual contouring
+    /// baseline (architecture §4, after Ju et al.).
+    CubeCorners,
+}
+
+/// The tunables of vertex positioning; [`Default`] gives the paper's values.
+///
+/// Distances are in unit-grid (τ-space) units, i.e. voxel edges.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PositionParams {
+    /// Singular values of the normal matrix below this fraction of the largest
+    /// are set to zero (paper Section 6: 0.1).
+    pub sv_threshold: f64,
+    /// Edge of the extended neighbourhood's cubic subgrid, in vertices (8: the
+    /// 8×8×8 subgrid of Section 6). See [`subgrid_offsets`] for how it is centred.
+    pub merge_subgrid: usize,
+    /// A point farther than this outside its cube (τ-space, L∞) is "far" and is
+    /// recomputed with fewer singular values (1.0, as the authors' code).
+    pub far_dist: f64,
+    /// Which gradients are used.
+    pub gradient_set: GradientSet,
+}
+
+impl Default for PositionParams {
+    fn default() -> Self {
+        PositionParams {
+            sv_threshold: 0.1,
+            merge_subgrid: 8,
+            far_dist: 1.0,
+            gradient_set: GradientSet::Extended,
+        }
+    }
+}
+
+impl PositionParams {
+    /// Checks every field; an [`Error::Usage`] naming the field if one is out of range.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |name: &str, want: &str, got: String| {
+            Err(Error::Usage(format!(
+                "position parameter {name} must be {want}, got {got}"
+            )))
+        };
+        if !(self.sv_threshold > 0.0 && self.sv_threshold <= 1.0) {
+            let got = self.sv_threshold.to_string();
+            return bad("sv_threshold", "in (0, 1]", got);
+        }
+        if !(2..=MAX_MERGE_SUBGRID).contains(&self.merge_subgrid) {
+            let want = format!("between 2 and {MAX_MERGE_SUBGRID}");
+            return bad("merge_subgrid", &want, self.merge_subgrid.to_string());
+        }
+        if !(self.far_dist.is_finite() && self.far_dist >= 0.0) {
+            let got = self.far_dist.to_string();
+            return bad("far_dist", "a finite number ≥ 0", got);
+        }
+        Ok(())
+    }
+
+    /// How many gradient slices either side of a slab the positioning reads:
+    /// `(behind, ahead)` relative to the slab's lower slice z, i.e. slices
+    /// z − behind ..= z + ahead (3 and 4 for the default 8×8×8 subgrid, 0 and 1
+    /// for [`GradientSet::CubeCorners`]). Scalars are read over the same range.
+    pub fn window_reach(&self) -> (usize, usize) {
+        match self.gradient_set {
+            GradientSet::Extended => {
+                let (lo, hi) = subgrid_offsets(self.merge_subgrid);
+                (lo.unsigned_abs() as usize, hi as usize)
+            }
+            GradientSet::CubeCorners => (0, 1),
+        }
+    }
+}
+
+/// The offsets, from a cube's lowest corner, of the first and last subgrid
+/// vertex on each axis for a subgrid of edge `n`: `lo = −⌊(n−1)/2⌋`,
+/// `hi = lo + n − 1`.
+///
+/// An even `n` is centred exactly on the cube centre (8: −3 ..= 4). An odd `n`
+/// cannot be, and has its extra layer on the low side (7: −3 ..= 3).
+pub fn subgrid_offsets(n: usize) -> (i64, i64) {
+    let n = n.clamp(2, MAX_MERGE_SUBGRID) as i64;
+    let lo = -((n - 1) / 2);
+    (lo, lo + n - 1)
+}

@@ -1,0 +1,405 @@
+//! Which gradients position a cube's vertex: the extended neighbourhood of paper
+//! Section 6, or the dual contouring baseline's 8 cube corners.
+//!
+//! **Extended set** for cube c (index = its lowest corner). Subgrid S = the
+//! `n`³ vertices at offsets `lo ..= hi` from c's lowest corner on each axis
+//! ([`subgrid_offsets`](super::subgrid_offsets): −3 ..= 4 for n = 8). A vertex
+//! v ∈ S is chosen iff
+//!
+//! * (c) v ∈ Q_c (the 8 corners of c) or v lies on the boundary of G′, where G′
+//!   is the connected component containing Q_c of the graph on Q ∪ Q_c with the
+//!   grid edges inside S (Q = vertices of S whose gradient is (0,0,0)), and the
+//!   boundary = vertices not in G′ with a grid-edge neighbour in G′;
+//! * its gradient is nonzero (a zero gradient gives no plane);
+//! * (a) v is an endpoint of a bipolar grid edge inside S (one end < iso, the
+//!   other ≥ iso; NaN counts as below);
+//! * (b) its plane π_v = {x : s_v + g_v·(x − v) = iso} meets the 3×3×3 block of
+//!   cubes centred on c, the box [c−1, c+2]³ in index coordinates. The plane is
+//!   carried to τ-space exactly (g′ = g ⊙ spacing), and the affine function
+//!   s_v − iso + g′·(u − v) is bounded over the box corners: it meets the box iff
+//!   its minimum is ≤ 0 ≤ its maximum.
+//!
+//! ```text
+//!   one z-layer of an 8×8 subgrid, c = the cube at ■ (offsets 0,1)
+//!       . . . . . . . .      0 = zero gradient (in Q)
+//!       . . b b . . . .      ■ = corners of c (Q_c, always in G′)
+//!       . b 0 0 b . . .      G′ = ■ plus every 0 connected to them
+//!       . b ■ ■ 0 b . .      b = boundary of G′: the only non-corner candidates
+//!       . b ■ ■ b . . .
+//!       . . b b . . . .      where c's corners are reliable, G′ = Q_c and the
+//!       . . . . . . . .      candidates are Q_c and its 24 direct neighbours
+//! ```
+//!
+//! Test (a) only looks at edges inside S, and S is all the data the set ever
+//! reads, so a streaming caller needs exactly the slices of S (z−3 ..= z+4).
+//!
+//! **How it is computed.** The subgrid is read once, a row along x at a time
+//! ([`GridSamples::row`]), into bit masks: one word per row (y, z) with bit x
+//! set (on grid, below iso, usable gradient, in Q ∪ Q_c). G′ is grown
+//! bit-parallel: each row takes its four neighbour rows and its own bits shifted
+//! by one, restricted to Q ∪ Q_c, in forward and backward sweeps until nothing
+//! changes. The boundary, the bipolar-endpoint masks and the candidates are a
+//! few shifts, ANDs and ORs per row; only the few vertices that pass (a) and
+//! (c) get the plane test (b). The rows are padded by one always-empty row on
+//! every side, so no neighbour lookup needs a bounds test. Everything lives in
+//! fixed-size buffers inside the selector: nothing is allocated per cube.
+
+use super::{subgrid_offsets, GradientSet, GridSamples};
+use crate::dmc::CORNER_OFFSETS;
+use crate::error::{Error, Result};
+use crate::volume::Grid;
+
+/// Largest accepted `merge_subgrid` (the buffers use a stride of 16 per axis).
+pub const MAX_MERGE_SUBGRID: usize = 16;
+
+/// Row stride along z of the padded row layout: rows (y, z) for y, z in
+/// −1 ..= n sit at `(y + 1) + PAD_W·(z + 1)`.
+const PAD_W: usize = MAX_MERGE_SUBGRID + 2;
+/// Rows of the padded mask arrays.
+const MAX_ROWS: usize = PAD_W * PAD_W;
+
+/// One chosen gradient: a grid vertex, its scalar and its world-space gradient.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SelectedGradient {
+    /// Grid index of the vertex.
+    pub vertex: [i64; 3],
+    /// Scalar value at the vertex.
+    pub scalar: f32,
+    /// World-space gradient at the vertex (finite and nonzero).
+    pub gradient: [f32; 3],
+}
+
+/// What one selection saw, so tests and reports can tell which rule removed what.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SelectionStats {
+    /// Vertices of G′ (Q_c plus the zero-gradient vertices reached from it).
+    pub component: u16,
+    /// Vertices passing (c) with a usable gradient: corners of c plus ∂G′.
+    pub candidates: u16,
+    /// Candidates dropped by (a): not an endpoint of a bipolar edge.
+    pub not_bipolar: u16,
+    /// Candidates dropped by (b): the plane misses the 3×3×3 block of cubes.
+    pub plane_misses: u16,
+    /// Gradients chosen.
+    pub selected: u16,
+}
+
+/// One bit mask per subgrid row (y, z): bit x describes local vertex (x, y, z).
+/// Padding rows (y or z = −1 or n) are never written and stay 0.
+#[derive(Clone, Debug)]
+struct RowMasks {
+    /// The vertex is on the grid (has a scalar).
+    on_grid: [u32; MAX_ROWS],
+    /// On the grid and below the isovalue (NaN counts as below).
+    below: [u32; MAX_ROWS],
+    /// On the grid with a usable (finite, nonzero) gradient.
+    usable: [u32; MAX_ROWS],
+    /// Q ∪ Q_c: on the grid with a zero gradient, or a corner of c.
+    passable: [u32; MAX_ROWS],
+    /// G′.
+    component: [u32; MAX_ROWS],
+    /// Scalars of the subgrid, row r at `r·16 ..`.
+    scalars: [f32; MAX_ROWS * MAX_MERGE_SUBGRID],
+    /// World gradients of the subgrid, laid out like `scalars`.
+    gradients: [[f32; 3]; MAX_ROWS * MAX_MERGE_SUBGRID],
+}
+
+impl RowMasks {
+    fn new() -> Box<Self> {
+        Box::new(RowMasks {
+            on_grid: [0; MAX_ROWS],
+            below: [0; MAX_ROWS],
+            usable: [0; MAX_ROWS],
+            passable: [0; MAX_ROWS],
+            component: [0; MAX_ROWS],
+            scalars: [0.0; MAX_ROWS * MAX_MERGE_SUBGRID],
+            gradients: [[0.0; 3]; MAX_ROWS * MAX_MERGE_SUBGRID],
+        })
+    }
+}
+
+/// The padded row index of subgrid row (y, z).
+fn row_index(y: usize, z: usize) -> usize {
+    (y + 1) + PAD_W * (z + 1)
+}
+
+/// OR of `rows` over the four rows adjacent to row `r` (±y, ±z).
+fn neighbours_or(rows: &[u32; MAX_ROWS], r: usize) -> u32 {
+    rows[r - 1] | rows[r + 1] | rows[r - PAD_W] | rows[r + PAD_W]
+}
+
+/// The bits of a row of `n` vertices.
+fn row_mask(n: usize) -> u32 {
+    (1u32 << n) - 1
+}
+
+/// Chooses the gradients for one cube at a time, reusing its buffers.
+#[derive(Clone, Debug)]
+pub struct GradientSelector {
+    /// Subgrid edge n.
+    n: usize,
+    /// Offset of the subgrid's first vertex from the cube's lowest corner.
+    lo: i64,
+    masks: Box<RowMasks>,
+    selected: Vec<SelectedGradient>,
+    stats: SelectionStats,
+}
+
+impl GradientSelector {
+    /// A selector for the `merge_subgrid`³ subgrid; an error unless
+    /// 2 ≤ `merge_subgrid` ≤ [`MAX_MERGE_SUBGRID`].
+    pub fn new(merge_subgrid: usize) -> Result<Self> {
+        if !(2..=MAX_MERGE_SUBGRID).contains(&merge_subgrid) {
+            return Err(Error::Usage(format!(
+                "position parameter merge_subgrid must be between 2 and \
+                 {MAX_MERGE_SUBGRID}, got {merge_subgrid}"
+            )));
+        }
+        Ok(GradientSelector {
+            n: merge_subgrid,
+            lo: subgrid_offsets(merge_subgrid).0,
+            masks: RowMasks::new(),
+            selected: Vec::with_capacity(merge_subgrid.pow(3)),
+            stats: SelectionStats::default(),
+        })
+    }
+
+    /// The gradients of the last selection, in a deterministic order (z, then
+    /// y, then x of the subgrid).
+    pub fn selected(&self) -> &[SelectedGradient] {
+        &self.selected
+    }
+
+    /// What the last selection saw.
+    pub fn stats(&self) -> SelectionStats {
+        self.stats
+    }
+
+    /// Chooses the gradients for cube `cube` (its lowest corner) with isovalue
+    /// `iso` from `set`; the result is also kept in [`GradientSelector::selected`].
+    /// Vertices off the grid (where `samples` answers `None`) are never chosen;
+    /// a cube more than 2⁴⁰ from the origin is off every grid and gets nothing.
+    pub fn select<S: GridSamples + ?Sized>(
+        &mut self,
+        samples: &S,
+        grid: &Grid,
+        cube: [i64; 3],
+        iso: f32,
+        set: GradientSet,
+    ) -> &[SelectedGradient] {
+        self.selected.clear();
+        self.stats = SelectionStats::default();
+        if cube.iter().any(|c| c.unsigned_abs() > 1 << 40) {
+            return &self.selected;
+        }
+        match set {
+            GradientSet::Extended => self.select_extended(samples, grid, cube, iso),
+            GradientSet::CubeCorners => self.select_corners(samples, cube),
+        }
+        self.stats.selected = self.selected.len() as u16;
+        &self.selected
+    }
+
+    /// `CubeCorners`: the corners of c with a usable gradient and a finite scalar.
+    fn select_corners<S: GridSamples + ?Sized>(&mut self, samples: &S, cube: [i64; 3]) {
+        for off in CORNER_OFFSETS {
+            let v = [0, 1, 2].map(|d| cube[d] + off[d] as i64);
+            let (Some(s), Some(g)) = (samples.scalar(v), samples.gradient(v)) else {
+                continue;
+            };
+            if usable(g) && s.is_finite() {
+                self.stats.candidates += 1;
+                self.selected.push(SelectedGradient {
+                    vertex: v,
+                    scalar: s,
+                    gradient: g,
+                });
+            }
+        }
+    }
+
+    /// `Extended`, paper Section 6: read the masks, grow G′, then keep the
+    /// candidates of (c) that pass (a) and (b).
+    fn select_extended<S: GridSamples + ?Sized>(
+        &mut self,
+        samples: &S,
+        grid: &Grid,
+        cube: [i64; 3],
+        iso: f32,
+    ) {
+        let base = cube.map(|c| c + self.lo);
+        self.load(samples, base, iso);
+        self.grow_component();
+        let boxed = PlaneBox::new(grid, cube);
+        let n = self.n;
+        let mut stats = SelectionStats::default();
+        for z in 0..n {
+            for y in 0..n {
+                let r = row_index(y, z);
+                let cand = self.candidates_row(r);
+                let bip = self.bipolar_row(r);
+                stats.component += self.masks.component[r].count_ones() as u16;
+                stats.candidates += cand.count_ones() as u16;
+                stats.not_bipolar += (cand & !bip).count_ones() as u16;
+                let mut bits = cand & bip;
+                while bits != 0 {
+                    let x = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let at = r * MAX_MERGE_SUBGRID + x;
+                    let (s, g) = (self.masks.scalars[at], self.masks.gradients[at]);
+                    let v = [base[0] + x as i64, base[1] + y as i64, base[2] + z as i64];
+                    if boxed.meets_plane(v, s, g, iso) {
+                        self.selected.push(SelectedGradient {
+                            vertex: v,
+                            scalar: s,
+                            gradient: g,
+                        });
+                    } else {
+                        stats.plane_misses += 1;
+                    }
+                }
+            }
+        }
+        self.stats = stats;
+    }
+
+    /// Reads the subgrid whose first vertex is `base` (one [`GridSamples::row`]
+    /// per row) into the value buffers and the row masks.
+    fn load<S: GridSamples + ?Sized>(&mut self, samples: &S, base: [i64; 3], iso: f32) {
+        let n = self.n;
+        let m = &mut *self.masks;
+        for z in 0..n {
+            for y in 0..n {
+                let r = row_index(y, z);
+                let at = r * MAX_MERGE_SUBGRID;
+                let start = [base[0], base[1] + y as i64, base[2] + z as i64];
+                let scalars = &mut m.scalars[at..at + n];
+                let grads = &mut m.gradients[at..at + n];
+                let on = samples.row(start, scalars, grads) & row_mask(n);
+                let (mut below, mut ok) = (0u32, 0u32);
+                for x in 0..n {
+                    below |= u32::from(is_below(scalars[x], iso)) << x;
+                    ok |= u32::from(usable(grads[x])) << x;
+                }
+                m.on_grid[r] = on;
+                m.below[r] = below & on;
+                m.usable[r] = ok & on;
+                m.passable[r] = !ok & on;
+                m.component[r] = 0;
+            }
+        }
+    }
+
+    /// Test (c), first half: G′ = the component of Q ∪ Q_c containing Q_c
+    /// (6-connectivity inside the subgrid), grown bit-parallel from Q_c.
+    fn grow_component(&mut self) {
+        let n = self.n;
+        let b = (-self.lo) as usize;
+        let m = &mut *self.masks;
+        for (dy, dz) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+            let r = row_index(b + dy, b + dz);
+            let corners = (0b11u32 << b) & m.on_grid[r];
+            m.component[r] = corners;
+            m.passable[r] |= corners;
+        }
+        loop {
+            let mut changed = false;
+            for z in 0..n {
+                for y in 0..n {
+                    changed |= grow_row(m, row_index(y, z));
+                }
+            }
+            for z in (0..n).rev() {
+                for y in (0..n).rev() {
+                    changed |= grow_row(m, row_index(y, z));
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+    }
+
+    /// Test (c), second half: the usable corners of c plus the usable vertices
+    /// of row `r` on the boundary of G′.
+    fn candidates_row(&self, r: usize) -> u32 {
+        let m = &*self.masks;
+        let g = m.component[r];
+        let adj = (g << 1) | (g >> 1) | neighbours_or(&m.component, r);
+        (g | adj) & m.usable[r]
+    }
+
+    /// Test (a): the vertices of row `r` that end a bipolar grid edge inside
+    /// the subgrid.
+    fn bipolar_row(&self, r: usize) -> u32 {
+        let m = &*self.masks;
+        let (on, bl) = (m.on_grid[r], m.below[r]);
+        let ex = on & (on >> 1) & (bl ^ (bl >> 1));
+        let mut ends = ex | (ex << 1);
+        for r2 in [r - 1, r + 1, r - PAD_W, r + PAD_W] {
+            ends |= m.on_grid[r2] & (bl ^ m.below[r2]);
+        }
+        ends & on
+    }
+}
+
+/// Grows G′ in row `r` from its neighbour rows and along the row itself,
+/// within Q ∪ Q_c; true if the row changed.
+fn grow_row(m: &mut RowMasks, r: usize) -> bool {
+    let pass = m.passable[r];
+    let old = m.component[r];
+    let mut g = (old | neighbours_or(&m.component, r)) & pass;
+    loop {
+        let next = (g | (g << 1) | (g >> 1)) & pass;
+        if next == g {
+            break;
+        }
+        g = next;
+    }
+    m.component[r] = g;
+    g != old
+}
+
+/// The 3×3×3 block of cubes around c in index coordinates, with the spacing
+/// that carries world gradients to τ-space: test (b).
+struct PlaneBox {
+    lo: [f64; 3],
+    hi: [f64; 3],
+    spacing: [f64; 3],
+}
+
+impl PlaneBox {
+    fn new(grid: &Grid, cube: [i64; 3]) -> Self {
+        PlaneBox {
+            lo: cube.map(|c| c as f64 - 1.0),
+            hi: cube.map(|c| c as f64 + 2.0),
+            spacing: grid.spacing,
+        }
+    }
+
+    /// True iff the plane s + g·(x − v) = iso meets the box. In τ-space the field
+    /// is s − iso + g′·(u − v) with g′ = g ⊙ spacing; an affine function takes
+    /// its extremes at box corners, one axis at a time. NaN never meets.
+    fn meets_plane(&self, v: [i64; 3], s: f32, g: [f32; 3], iso: f32) -> bool {
+        let mut min = s as f64 - iso as f64;
+        let mut max = min;
+        for d in 0..3 {
+            let gd = g[d] as f64 * self.spacing[d];
+            let a = gd * (self.lo[d] - v[d] as f64);
+            let b = gd * (self.hi[d] - v[d] as f64);
+            min += a.min(b);
+            max += a.max(b);
+        }
+        min <= 0.0 && max >= 0.0
+    }
+}
+
+/// "Below the isovalue" as the DMC table counts it: NaN is below.
+pub(super) fn is_below(s: f32, iso: f32) -> bool {
+    s < iso || s.is_nan()
+}
+
+/// A gradient that gives a plane: finite and not (0,0,0).
+pub(super) fn usable(g: [f32; 3]) -> bool {
+    g.iter().all(|c| c.is_finite()) && g.iter().any(|&c| c != 0.0)
+}
