@@ -36,10 +36,10 @@ pub struct SynthArgs {
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     pub center: Option<[f64; 3]>,
     /// Gaussian point spread σ in voxels (of the smallest spacing); 0 = none.
-    #[arg(long, default_value_t = 0.8)]
+    #[arg(long, default_value_t = 0.8, allow_hyphen_values = true)]
     pub blur: f64,
     /// Uniform noise amplitude A in data units (noise in [−A, A]).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub noise: f64,
     /// Noise seed.
     #[arg(long, default_value_t = 1)]
@@ -68,7 +68,9 @@ pub struct SynthArgs {
 }
 
 fn parse_shape(s: &str) -> std::result::Result<Shape, String> {
-    Shape::from_name(s).ok_or_else(|| format!("unknown shape {s:?}: expected box, block, cylinder, flange or octahedron"))
+    Shape::from_name(s).ok_or_else(|| {
+        format!("unknown shape {s:?}: expected box, block, cylinder, flange or octahedron")
+    })
 }
 
 fn parse_range(s: &str) -> std::result::Result<[f64; 2], String> {
@@ -85,7 +87,9 @@ fn parse_compression(s: &str) -> std::result::Result<Compression, String> {
         "zstd" => Ok(Compression::Zstd),
         "gzip" => Ok(Compression::Gzip),
         "none" => Ok(Compression::None),
-        _ => Err(format!("unknown compression {s:?}: expected zstd, gzip or none")),
+        _ => Err(format!(
+            "unknown compression {s:?}: expected zstd, gzip or none"
+        )),
     }
 }
 
@@ -141,7 +145,10 @@ pub fn run(args: SynthArgs) -> Result<()> {
     if let Some(f) = truth_file {
         f.commit()?;
     }
-    eprintln!("{}", summary(&args, &spec, &truth, start.elapsed().as_secs_f64()));
+    eprintln!(
+        "{}",
+        summary(&args, &spec, &truth, start.elapsed().as_secs_f64())
+    );
     Ok(())
 }
 
@@ -154,7 +161,10 @@ fn stream(volume: &SynthVolume, writer: &mut VolumeWriter) -> Result<()> {
     std::thread::scope(|s| {
         let producer = s.spawn(move || -> Result<()> {
             for k in 0..nz {
-                let mut buf = back_rx.try_recv().unwrap_or_else(|_| vec![0.0; nx * ny]);
+                let mut buf = match back_rx.try_recv() {
+                    Ok(b) => b,
+                    Err(_) => slice_buffer(nx * ny)?,
+                };
                 volume.fill_slice(k, &mut buf)?;
                 if tx.send(buf).is_err() {
                     break; // the writer stopped on an error; it reports it
@@ -178,8 +188,26 @@ fn stream(volume: &SynthVolume, writer: &mut VolumeWriter) -> Result<()> {
     })
 }
 
+/// A zeroed slice buffer, or an error (not an abort) if memory runs out.
+fn slice_buffer(len: usize) -> Result<Vec<f32>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(len).map_err(|_| {
+        Error::Other(format!(
+            "cannot allocate a slice of {len} samples ({} MiB)",
+            len.saturating_mul(4) >> 20
+        ))
+    })?;
+    v.resize(len, 0.0);
+    Ok(v)
+}
+
 /// The one-line report on stderr.
-fn summary(args: &SynthArgs, spec: &SynthSpec, truth: &crease::synth::GroundTruth, secs: f64) -> String {
+fn summary(
+    args: &SynthArgs,
+    spec: &SynthSpec,
+    truth: &crease::synth::GroundTruth,
+    secs: f64,
+) -> String {
     let [nx, ny, nz] = spec.dims;
     let [bg, mat] = spec.range();
     let mut line = format!(

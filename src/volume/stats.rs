@@ -327,6 +327,18 @@ fn prominence(s: &[f64], i: usize) -> f64 {
     h - left.max(right)
 }
 
+/// Reads every slice of `src` and accumulates its statistics.
+pub fn scan(src: &mut dyn crate::volume::SliceSource) -> crate::Result<VolumeStats> {
+    let info = src.info().clone();
+    let mut stats = VolumeStats::new(info.dtype.is_integer());
+    let mut slice = vec![0f32; info.grid.slice_len() * info.components];
+    for _ in 0..info.grid.dims[2] {
+        src.next_slice(&mut slice)?;
+        stats.add_slice(&slice);
+    }
+    Ok(stats)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -385,16 +397,4 @@ mod tests {
         st.add_slice(&[5.0; 100]);
         assert_eq!(st.summary().iso50, None);
     }
-}
-
-/// Reads every slice of `src` and accumulates its statistics.
-pub fn scan(src: &mut dyn crate::volume::SliceSource) -> crate::Result<VolumeStats> {
-    let info = src.info().clone();
-    let mut stats = VolumeStats::new(info.dtype.is_integer());
-    let mut slice = vec![0f32; info.grid.slice_len() * info.components];
-    for _ in 0..info.grid.dims[2] {
-        src.next_slice(&mut slice)?;
-        stats.add_slice(&slice);
-    }
-    Ok(stats)
 }

@@ -55,7 +55,10 @@ pub fn shared_data(test: &str) -> Option<PathBuf> {
     if dir.is_dir() {
         Some(dir)
     } else {
-        eprintln!("SKIP {test}: reference data folder {} is absent", dir.display());
+        eprintln!(
+            "SKIP {test}: reference data folder {} is absent",
+            dir.display()
+        );
         None
     }
 }
@@ -66,7 +69,10 @@ pub fn assert_clean_failure(out: &Output, code: i32, needles: &[&str]) {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(code), "exit code; stderr: {stderr}");
     assert!(!stderr.contains("panicked"), "panic on stderr: {stderr}");
-    assert!(!stderr.contains("RUST_BACKTRACE"), "backtrace hint: {stderr}");
+    assert!(
+        !stderr.contains("RUST_BACKTRACE"),
+        "backtrace hint: {stderr}"
+    );
     for n in needles {
         assert!(stderr.contains(n), "stderr lacks {n:?}: {stderr}");
     }
