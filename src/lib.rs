@@ -12,6 +12,7 @@
 pub mod cleanup;
 pub mod dmc;
 pub mod error;
+pub mod grad;
 pub mod mesh;
 pub mod output;
 pub mod pipeline;

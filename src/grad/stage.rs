@@ -1,0 +1,489 @@
+//! [`GradientStage`]: RELIABLEGRAD slice by slice along z, with the ring of
+//! central-difference slices, the vertex mask of lazy mode and row-parallelism.
+//!
+//! Computing gradient slice z:
+//! 1. make sure the central differences of slices z−1, z, z+1 are in the ring
+//!    (3 slots, tagged by z; sliding along z computes one new slice per step);
+//! 2. cut the rows into chunks that the threads take from a queue; per row,
+//!    AngleTest's agreement counts are computed for the whole row at once (a
+//!    loop that vectorises), then every vertex of the row is classified by
+//!    [`decide`] (magnitude, AngleTest, ScalarTest). Chunks write disjoint
+//!    rows and return counts, which are summed, so the output does not
+//!    depend on the thread count.
+
+use super::angle_test::{agree_counts_row, angle_test, widen, AngleRule, GradRow};
+use super::block::{Cube, Scalars};
+use super::central::{central_at, central_rows, to_world};
+use super::scalar_test::{scalar_test, ScalarRule, ScalarScratch};
+use super::{GradOutcome, GradParams, GradStats, GradientMode};
+use crate::error::{Error, Result};
+use crate::volume::{Grid, SliceWindow};
+use std::sync::Mutex;
+
+/// Everything a vertex classification needs, precomputed from the parameters.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Consts {
+    pub angle: AngleRule,
+    pub scalar: ScalarRule,
+    pub mode: GradientMode,
+    /// Scalar slices read either side of z ([`GradParams::reach`]).
+    pub reach: usize,
+    pub spacing: [f64; 3],
+}
+
+impl Consts {
+    /// Validates `params` and the grid spacing, and precomputes the rules.
+    pub fn new(grid: &Grid, params: &GradParams) -> Result<Self> {
+        params.validate()?;
+        if !grid.spacing.iter().all(|s| s.is_finite() && *s > 0.0) {
+            return Err(Error::Usage(format!(
+                "grid spacing must be positive and finite on every axis, got {:?}",
+                grid.spacing
+            )));
+        }
+        Ok(Consts {
+            angle: AngleRule::new(
+                params.mag_threshold,
+                params.agree_angle_deg,
+                params.min_agree,
+            ),
+            scalar: ScalarRule {
+                plane: params.plane_dist,
+                predict: params.predict_dist,
+                r: params.subgrid_radius(),
+                simd: super::simd_available(),
+            },
+            mode: params.mode,
+            reach: params.reach(),
+            spacing: grid.spacing,
+        })
+    }
+}
+
+/// Checks that `window` belongs to `grid` and holds every on-grid scalar slice
+/// z−reach ..= z+reach.
+pub(crate) fn check_window(
+    window: &SliceWindow<f32>,
+    grid: &Grid,
+    z: usize,
+    reach: usize,
+) -> Result<()> {
+    let nz = grid.dims[2];
+    if window.slice_len() != grid.slice_len() || window.depth() != nz {
+        return Err(Error::Other(format!(
+            "scalar window of {} samples × {} slices does not match grid {:?}",
+            window.slice_len(),
+            window.depth(),
+            grid.dims
+        )));
+    }
+    if z >= nz {
+        return Err(Error::Other(format!(
+            "gradient slice {z} is outside the grid's {nz} slices"
+        )));
+    }
+    let (lo, hi) = (z.saturating_sub(reach), (z + reach).min(nz - 1));
+    let held = window.range();
+    if !(held.contains(&lo) && held.contains(&hi)) {
+        return Err(Error::Other(format!(
+            "gradient slice {z} needs scalar slices {lo}..={hi}, the window holds {held:?}"
+        )));
+    }
+    Ok(())
+}
+
+/// RELIABLEGRAD at one vertex, paper Figure 4: `g` its τ-space central
+/// difference; `agreeing` (AngleTest) and then `predicting` (ScalarTest) judge
+/// it, each asked only if still needed.
+#[inline]
+pub(crate) fn decide(
+    g: [f32; 3],
+    agreeing: impl FnOnce([f64; 3], f64) -> bool,
+    predicting: impl FnOnce([f64; 3], f64) -> bool,
+    c: &Consts,
+) -> GradOutcome {
+    let (gv, n2) = widen(g);
+    if !c.angle.is_nonzero(n2) {
+        return GradOutcome::ZeroMagnitude;
+    }
+    if c.mode == GradientMode::Central {
+        return GradOutcome::Reliable;
+    }
+    if !agreeing(gv, n2) {
+        return GradOutcome::FailedAngleTest;
+    }
+    if !predicting(gv, n2) {
+        return GradOutcome::FailedScalarTest;
+    }
+    GradOutcome::Reliable
+}
+
+/// The output value for an outcome: the world gradient if kept, else zero.
+#[inline]
+fn output(g: [f32; 3], outcome: GradOutcome, c: &Consts) -> [f32; 3] {
+    match outcome {
+        GradOutcome::Reliable => to_world(g, c.spacing),
+        _ => [0.0; 3],
+    }
+}
+
+/// The single-vertex path: central differences computed from the scalars.
+pub(crate) fn vertex_from_scalars(
+    sc: &Scalars,
+    i: usize,
+    j: usize,
+    c: &Consts,
+) -> ([f32; 3], GradOutcome) {
+    let [nx, ny, _] = sc.dims();
+    let Some(g) = central_at(sc, i, j, 0) else {
+        return ([0.0; 3], GradOutcome::ZeroMagnitude);
+    };
+    let agreeing = |gv: [f64; 3], n2: f64| {
+        let neighbours = [
+            (i > 0).then(|| central_at(sc, i - 1, j, 0)).flatten(),
+            (i + 1 < nx).then(|| central_at(sc, i + 1, j, 0)).flatten(),
+            (j > 0).then(|| central_at(sc, i, j - 1, 0)).flatten(),
+            (j + 1 < ny).then(|| central_at(sc, i, j + 1, 0)).flatten(),
+            central_at(sc, i, j, -1),
+            central_at(sc, i, j, 1),
+        ];
+        angle_test(gv, n2, &neighbours, &c.angle)
+    };
+    let predicting = |gv: [f64; 3], n2: f64| {
+        let cube = Cube::new(sc, i, j, c.scalar.r);
+        let planes = cube.planes();
+        let mut scratch = ScalarScratch::new(c.scalar.r);
+        scalar_test(
+            cube.block(&planes),
+            cube.site(),
+            gv,
+            n2,
+            &c.scalar,
+            &mut scratch,
+        )
+    };
+    let outcome = decide(g, agreeing, predicting, c);
+    (output(g, outcome, c), outcome)
+}
+
+/// One slot of the central-difference ring: slice `z`'s τ-space gradients,
+/// row by row, each row as its nx x-, then y-, then z-components (planes per
+/// row, so that the AngleTest row loop reads contiguous arrays).
+#[derive(Default)]
+struct CdSlice {
+    z: Option<usize>,
+    data: Vec<f32>,
+}
+
+/// Row j of a ring slice (or of the zero row when `data` is one row long).
+fn grad_row(data: &[f32], j: usize, nx: usize) -> GradRow<'_> {
+    let r = &data[3 * j * nx..3 * (j + 1) * nx];
+    GradRow {
+        x: &r[..nx],
+        y: &r[nx..2 * nx],
+        z: &r[2 * nx..],
+    }
+}
+
+/// RELIABLEGRAD along z: computes gradient slices from a window of scalar
+/// slices, keeping the central differences of the last three slices so that
+/// each is computed once when z advances by one.
+///
+/// Memory: three slices of `[f32; 3]` ([`GradientStage::memory_bytes`]).
+pub struct GradientStage {
+    grid: Grid,
+    consts: Consts,
+    threads: usize,
+    ring: [CdSlice; 3],
+    /// One row of zero gradients: the neighbours off the grid.
+    zeros: Vec<f32>,
+}
+
+impl GradientStage {
+    /// A stage for `grid` with `params`, using up to `threads` threads per slice
+    /// (1 = serial; 0 is treated as 1). Fails on invalid parameters or spacing.
+    pub fn new(grid: Grid, params: GradParams, threads: usize) -> Result<Self> {
+        Ok(GradientStage {
+            consts: Consts::new(&grid, &params)?,
+            grid,
+            threads: threads.max(1),
+            ring: Default::default(),
+            zeros: vec![0.0; 3 * grid.dims[0]],
+        })
+    }
+
+    /// Bytes of buffers a stage over `grid` holds at most (for memory budgets;
+    /// the scalar window is the caller's): 3 central-difference slices of
+    /// 12 bytes per vertex (RELIABLEGRAD) or 1 (central mode), plus a few rows.
+    pub fn memory_bytes(grid: &Grid, params: &GradParams) -> u64 {
+        let n = grid.slice_len() as u64;
+        let rows = 4 * 12 * grid.dims[0] as u64;
+        match params.mode {
+            GradientMode::Reliable => 36 * n + rows,
+            GradientMode::Central => 12 * n + rows,
+        }
+    }
+
+    /// Chooses the portable (false) or, where available, the AVX2 build of
+    /// the hot loops, so that tests can compare them.
+    #[cfg(test)]
+    pub(crate) fn set_simd(&mut self, on: bool) {
+        let on = on && super::simd_available();
+        (self.consts.angle.simd, self.consts.scalar.simd) = (on, on);
+    }
+
+    /// Scalar slices (on the grid) that must be in the window to compute
+    /// gradient slice `z`.
+    pub fn needed_slices(&self, z: usize) -> std::ops::RangeInclusive<usize> {
+        let nz = self.grid.dims[2];
+        z.saturating_sub(self.consts.reach)..=(z + self.consts.reach).min(nz.saturating_sub(1))
+    }
+
+    /// Computes gradient slice `z` into `out` (nx·ny entries, x fastest, world
+    /// units, zero where rejected) and adds its counts to `stats`.
+    ///
+    /// `window` must hold [`GradientStage::needed_slices`]. With `mask`
+    /// (nx·ny) only vertices marked true are computed (and counted); the others
+    /// are set to zero. The result is bit-identical for every thread count and
+    /// to [`super::reliable_gradient_at`].
+    pub fn compute_slice(
+        &mut self,
+        window: &SliceWindow<f32>,
+        z: usize,
+        mask: Option<&[bool]>,
+        out: &mut [[f32; 3]],
+        stats: &mut GradStats,
+    ) -> Result<()> {
+        let n = self.grid.slice_len();
+        check_window(window, &self.grid, z, self.consts.reach)?;
+        if out.len() != n || mask.is_some_and(|m| m.len() != n) {
+            return Err(Error::Other(format!(
+                "gradient slice buffers must hold {n} entries (out {}, mask {:?})",
+                out.len(),
+                mask.map(|m| m.len())
+            )));
+        }
+        if n == 0 {
+            return Ok(());
+        }
+        let slots = self.prepare_ring(window, z)?;
+        let [nx, ny, _] = self.grid.dims;
+        let ring = &self.ring;
+        let cd = |s: Option<usize>| s.map(|s| ring[s].data.as_slice());
+        let ctx = SliceCtx {
+            below: cd(slots[0]),
+            here: cd(slots[1]).unwrap_or(&[]),
+            zeros: &self.zeros,
+            above: cd(slots[2]),
+            scalars: Scalars::new(window, self.grid.dims, z, self.consts.reach),
+            consts: &self.consts,
+            mask,
+            nx,
+            ny,
+        };
+        let band_stats = run_bands(out, nx, ny, self.threads, |j0, rows| ctx.rows(j0, rows))?;
+        for s in &band_stats {
+            stats.merge(s);
+        }
+        Ok(())
+    }
+
+    /// Makes sure the ring holds the central differences that gradient slice z
+    /// uses and returns their slots (z−1, z, z+1; `None` off the grid or unused).
+    fn prepare_ring(&mut self, window: &SliceWindow<f32>, z: usize) -> Result<[Option<usize>; 3]> {
+        let nz = self.grid.dims[2];
+        let wanted: [Option<usize>; 3] = match self.consts.mode {
+            GradientMode::Central => [None, Some(z), None],
+            GradientMode::Reliable => [z.checked_sub(1), Some(z), Some(z + 1).filter(|&a| a < nz)],
+        };
+        let mut slots = [None; 3];
+        for (t, want) in wanted.iter().enumerate() {
+            if let Some(zz) = *want {
+                slots[t] = Some(self.ensure(window, zz, &wanted)?);
+            }
+        }
+        Ok(slots)
+    }
+
+    /// The ring slot holding central differences of slice `zz`, computing them
+    /// into a slot no other `wanted` slice occupies if needed.
+    fn ensure(
+        &mut self,
+        window: &SliceWindow<f32>,
+        zz: usize,
+        wanted: &[Option<usize>; 3],
+    ) -> Result<usize> {
+        if let Some(s) = self.ring.iter().position(|c| c.z == Some(zz)) {
+            return Ok(s);
+        }
+        let free = self
+            .ring
+            .iter()
+            .position(|c| c.z.is_none_or(|t| !wanted.contains(&Some(t))))
+            .ok_or_else(|| Error::Other("gradient ring has no free slot".into()))?;
+        let [nx, ny, _] = self.grid.dims;
+        let slot = &mut self.ring[free];
+        slot.z = None;
+        slot.data.resize(3 * nx * ny, 0.0);
+        let zi = zz as isize;
+        let here = window
+            .get(zi)
+            .ok_or_else(|| Error::Other(format!("scalar slice {zz} is off the grid")))?;
+        let (below, above) = (window.get(zi - 1), window.get(zi + 1));
+        run_bands(&mut slot.data, 3 * nx, ny, self.threads, |j0, rows| {
+            let j1 = j0 + rows.len() / (3 * nx);
+            central_rows(below, here, above, nx, ny, j0..j1, rows);
+        })?;
+        slot.z = Some(zz);
+        Ok(free)
+    }
+}
+
+/// A masked row with fewer than 1 selected vertex in this many is tested
+/// vertex by vertex rather than with the whole-row AngleTest loop.
+const SPARSE_ROW: usize = 8;
+
+/// The 6 axis neighbours of vertex i of row `here` for [`angle_test`]: x−1,
+/// x+1 (`None` off the grid), then the `vertical` rows (zero rows off the
+/// grid, which never agree, as `None` would not).
+fn neighbours(here: GradRow, vertical: &[GradRow; 4], i: usize) -> [Option<[f32; 3]>; 6] {
+    let at = |r: &GradRow, i: usize| [r.x[i], r.y[i], r.z[i]];
+    let nx = here.x.len();
+    [
+        (i > 0).then(|| at(&here, i - 1)),
+        (i + 1 < nx).then(|| at(&here, i + 1)),
+        Some(at(&vertical[0], i)),
+        Some(at(&vertical[1], i)),
+        Some(at(&vertical[2], i)),
+        Some(at(&vertical[3], i)),
+    ]
+}
+
+/// What the rows of one gradient slice are computed from.
+struct SliceCtx<'a> {
+    below: Option<&'a [f32]>,
+    here: &'a [f32],
+    above: Option<&'a [f32]>,
+    zeros: &'a [f32],
+    scalars: Scalars<'a>,
+    consts: &'a Consts,
+    mask: Option<&'a [bool]>,
+    nx: usize,
+    ny: usize,
+}
+
+impl SliceCtx<'_> {
+    /// Classifies the rows starting at row `j0` that `out` covers.
+    ///
+    /// AngleTest's counts come from the whole-row loop, except in rows where
+    /// a mask selects fewer than 1 vertex in [`SPARSE_ROW`]: there each masked
+    /// vertex is tested alone (the same arithmetic, so the same result).
+    fn rows(&self, j0: usize, out: &mut [[f32; 3]]) -> GradStats {
+        let mut stats = GradStats::default();
+        let nx = self.nx;
+        let mut counts = vec![0.0f64; nx];
+        let mut scratch = ScalarScratch::new(self.consts.scalar.r);
+        let (c, block) = (self.consts, self.scalars.block());
+        for (dj, out_row) in out.chunks_mut(nx).enumerate() {
+            let j = j0 + dj;
+            let mask = self.mask.map(|m| &m[j * nx..(j + 1) * nx]);
+            let selected = mask.map_or(nx, |m| m.iter().filter(|&&b| b).count());
+            if selected == 0 {
+                out_row.fill([0.0; 3]);
+                continue;
+            }
+            let here = grad_row(self.here, j, nx);
+            let whole_row = selected * SPARSE_ROW >= nx;
+            let vertical = self.vertical_rows(j);
+            if c.mode == GradientMode::Reliable && whole_row {
+                agree_counts_row(here, vertical, &c.angle, &mut counts);
+            }
+            for (i, o) in out_row.iter_mut().enumerate() {
+                if mask.is_some_and(|m| !m[i]) {
+                    *o = [0.0; 3];
+                    continue;
+                }
+                let g = [here.x[i], here.y[i], here.z[i]];
+                let agreeing = |gv: [f64; 3], n2: f64| {
+                    if whole_row {
+                        counts[i] >= c.angle.min_agree as f64
+                    } else {
+                        angle_test(gv, n2, &neighbours(here, &vertical, i), &c.angle)
+                    }
+                };
+                let predicting = |gv: [f64; 3], n2: f64| {
+                    let site = self.scalars.site(i, j, c.scalar.r);
+                    scalar_test(block, site, gv, n2, &c.scalar, &mut scratch)
+                };
+                let outcome = decide(g, agreeing, predicting, c);
+                *o = output(g, outcome, c);
+                stats.record(outcome);
+            }
+        }
+        stats
+    }
+
+    /// The gradient rows at y−1, y+1, z−1, z+1 of row j (zeros off the grid).
+    fn vertical_rows(&self, j: usize) -> [GradRow<'_>; 4] {
+        let nx = self.nx;
+        let rows: [(Option<&[f32]>, Option<usize>); 4] = [
+            (Some(self.here), j.checked_sub(1)),
+            (Some(self.here), Some(j + 1).filter(|&t| t < self.ny)),
+            (self.below, Some(j)),
+            (self.above, Some(j)),
+        ];
+        rows.map(|r| match r {
+            (Some(d), Some(j)) => grad_row(d, j, nx),
+            _ => grad_row(self.zeros, 0, nx),
+        })
+    }
+}
+
+/// Runs `f(first_row, rows)` over `data` (ny rows of `row_len`) cut into
+/// chunks of whole rows, on up to `threads` threads (this one included) that
+/// take chunks from a shared queue until none is left, so that a thread which
+/// starts late or meets slow rows does not hold the others up. Returns the
+/// chunks' results in no particular order (callers only add them up). Each
+/// chunk's output depends only on its rows, never on which thread ran it.
+fn run_bands<T, R, F>(
+    data: &mut [T],
+    row_len: usize,
+    ny: usize,
+    threads: usize,
+    f: F,
+) -> Result<Vec<R>>
+where
+    T: Send,
+    R: Send,
+    F: Fn(usize, &mut [T]) -> R + Sync,
+{
+    let workers = threads.clamp(1, ny.max(1));
+    if workers == 1 || row_len == 0 {
+        return Ok(vec![f(0, data)]);
+    }
+    let rows_per = ny.div_ceil(4 * workers).max(1);
+    let queue = Mutex::new(data.chunks_mut(rows_per * row_len).enumerate());
+    // The next chunk; the lock is released before the chunk is worked on. A
+    // poisoned queue means another worker panicked; its join reports it.
+    let next = || queue.lock().ok().and_then(|mut q| q.next());
+    let work = || {
+        let mut results = Vec::new();
+        loop {
+            let Some((b, rows)) = next() else {
+                return results;
+            };
+            results.push(f(b * rows_per, rows));
+        }
+    };
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (1..workers).map(|_| s.spawn(work)).collect();
+        let mut results = work();
+        for h in handles {
+            let r = h
+                .join()
+                .map_err(|_| Error::Other("a gradient worker thread panicked".into()))?;
+            results.extend(r);
+        }
+        Ok(results)
+    })
+}
