@@ -20,7 +20,10 @@ fn read_all(src: &mut dyn SliceSource) -> f64 {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
     let specs: Vec<String> = if args.is_empty() {
         std::env::var("CREASE_BENCH_READ")
             .unwrap_or_default()
@@ -31,7 +34,9 @@ fn main() {
         args
     };
     if specs.is_empty() {
-        eprintln!("usage: cargo bench --bench read -- VOLUME[@DIMS@DTYPE] ...  (see tools/bench_read.sh)");
+        eprintln!(
+            "usage: cargo bench --bench read -- VOLUME[@DIMS@DTYPE] ...  (see tools/bench_read.sh)"
+        );
         return;
     }
     for spec in specs {

@@ -24,7 +24,9 @@ use crate::error::{Error, Result};
 use crate::grad::{GradParams, GradStats, GradientStage};
 use crate::mesh::{finalize, ChunkStore, FinalStats, MergeMap, MeshSink, QuadRecord, VertexRecord};
 use crate::progress::{Progress, ProgressMode};
-use crate::sharp::select::{cube_key, select, SelectParams, SelectStats, SharpCandidate, SharpVertexTable};
+use crate::sharp::select::{
+    cube_key, select, SelectParams, SelectStats, SharpCandidate, SharpVertexTable,
+};
 use crate::sharp::{CubeVertex, GradientSet, GridSamples, PositionParams, Positioner};
 use crate::volume::{Grid, SliceSource, SliceWindow, VolumeWriter};
 use serde::Serialize;
@@ -196,7 +198,12 @@ fn with_reader<T>(
                             nan += 1;
                         }
                     }
-                    ReadSlice { data: buf, nan, min, max }
+                    ReadSlice {
+                        data: buf,
+                        nan,
+                        min,
+                        max,
+                    }
                 });
                 let failed = msg.is_err();
                 if full_tx.send(msg).is_err() || failed {
@@ -276,7 +283,9 @@ fn check_scalar(path: &str, components: usize) -> Result<()> {
     if components != 1 {
         return Err(Error::input(
             path,
-            format!("expected a scalar volume, found {components} values per voxel (a gradient file?)"),
+            format!(
+                "expected a scalar volume, found {components} values per voxel (a gradient file?)"
+            ),
         ));
     }
     Ok(())
@@ -368,7 +377,8 @@ impl GridSamples for WindowSamples<'_> {
         if x1 <= x0 {
             return 0;
         }
-        let (Some(s), Some(g)) = (self.scalars.get(z as isize), self.gradients.get(z as isize)) else {
+        let (Some(s), Some(g)) = (self.scalars.get(z as isize), self.gradients.get(z as isize))
+        else {
             return 0;
         };
         let base = nx * y as usize;
@@ -376,7 +386,11 @@ impl GridSamples for WindowSamples<'_> {
         let cnt = (x1 - x0) as usize;
         scalars[off..off + cnt].copy_from_slice(&s[base + x0 as usize..base + x1 as usize]);
         gradients[off..off + cnt].copy_from_slice(&g[base + x0 as usize..base + x1 as usize]);
-        let ones = if cnt >= 32 { u32::MAX } else { (1u32 << cnt) - 1 };
+        let ones = if cnt >= 32 {
+            u32::MAX
+        } else {
+            (1u32 << cnt) - 1
+        };
         ones << off
     }
 }
@@ -420,7 +434,10 @@ pub fn extract(
     let info = src.info().clone();
     check_scalar(&info.path, info.components)?;
     if !params.iso.is_finite() {
-        return Err(Error::Usage(format!("the isovalue must be a finite number, got {}", params.iso)));
+        return Err(Error::Usage(format!(
+            "the isovalue must be a finite number, got {}",
+            params.iso
+        )));
     }
     params.grad.validate()?;
     let grid = info.grid;
@@ -489,7 +506,11 @@ pub fn extract(
     report.chunk_store_bytes = pass.store.stored_bytes();
 
     let t_fin = Instant::now();
-    let mut counting = ClassCounter { inner: sink, edge: 0, corner: 0 };
+    let mut counting = ClassCounter {
+        inner: sink,
+        edge: 0,
+        corner: 0,
+    };
     let fin: FinalStats = finalize(&pass.store, &merge_map, &mut counting)?;
     report.mesh.vertices = fin.vertices;
     report.mesh.triangles = fin.triangles;
@@ -590,13 +611,21 @@ struct Pass1<'a> {
 }
 
 impl<'a> Pass1<'a> {
-    fn new(grid: Grid, params: &ExtractParams, file: Option<&'a mut dyn SliceSource>) -> Result<Self> {
+    fn new(
+        grid: Grid,
+        params: &ExtractParams,
+        file: Option<&'a mut dyn SliceSource>,
+    ) -> Result<Self> {
         let reach = Reach::new(params);
         let nz = grid.dims[2];
         let n = grid.slice_len();
         let source = match file {
             Some(f) => GradientSource::File(f, vec![0f32; 3 * n]),
-            None => GradientSource::Computed(Box::new(GradientStage::new(grid, params.grad, params.threads)?)),
+            None => GradientSource::Computed(Box::new(GradientStage::new(
+                grid,
+                params.grad,
+                params.threads,
+            )?)),
         };
         let threads = params.threads.max(1);
         let positioner = Positioner::new(grid, params.iso, params.position)?;
@@ -667,7 +696,16 @@ impl<'a> Pass1<'a> {
             let mut any = false;
             for (cx, act_x) in act.iter_mut().enumerate().take(nx - 1) {
                 let i = cx + nx * cy;
-                let v = [a[i], a[i + 1], a[i + nx], a[i + nx + 1], b[i], b[i + 1], b[i + nx], b[i + nx + 1]];
+                let v = [
+                    a[i],
+                    a[i + 1],
+                    a[i + nx],
+                    a[i + nx + 1],
+                    b[i],
+                    b[i + 1],
+                    b[i + nx],
+                    b[i + nx + 1],
+                ];
                 let all = v.iter().all(|&x| x);
                 let none = v.iter().all(|&x| !x);
                 *act_x = !(all || none);
@@ -799,13 +837,17 @@ impl<'a> Pass1<'a> {
             self.cur.cubes.push((cell, first, nverts));
             let mut head = None;
             for _ in 0..nverts {
-                let v = results
-                    .next()
-                    .ok_or_else(|| Error::Other("internal: fewer positions than vertices".into()))?;
+                let v = results.next().ok_or_else(|| {
+                    Error::Other("internal: fewer positions than vertices".into())
+                })?;
                 head.get_or_insert(*v);
                 let class = if nverts == 1 { v.class.sharp_flag() } else { 0 };
                 self.vertices.push(VertexRecord {
-                    pos: [v.position[0] as f32, v.position[1] as f32, v.position[2] as f32],
+                    pos: [
+                        v.position[0] as f32,
+                        v.position[1] as f32,
+                        v.position[2] as f32,
+                    ],
                     class,
                 });
                 if v.fell_back() {
@@ -832,10 +874,20 @@ impl<'a> Pass1<'a> {
             let mut v = [0u64; 4];
             for (k, p) in q.iter().enumerate() {
                 let cell = p.cube[0] + (nx as u32) * p.cube[1];
-                let slab = if p.cube[2] as usize == c { &self.cur } else { &self.prev };
-                let (first, n) = slab.first_id(cell).filter(|_| slab.z == p.cube[2] as usize).ok_or_else(|| {
-                    Error::Other(format!("internal: quad refers to inactive cube {:?}", p.cube))
-                })?;
+                let slab = if p.cube[2] as usize == c {
+                    &self.cur
+                } else {
+                    &self.prev
+                };
+                let (first, n) = slab
+                    .first_id(cell)
+                    .filter(|_| slab.z == p.cube[2] as usize)
+                    .ok_or_else(|| {
+                        Error::Other(format!(
+                            "internal: quad refers to inactive cube {:?}",
+                            p.cube
+                        ))
+                    })?;
                 v[k] = first + if n == 1 { 0 } else { p.patch as u64 };
             }
             self.quads.push(QuadRecord { v });
@@ -861,10 +913,17 @@ impl<'a> Pass1<'a> {
             gradients: &self.grads,
         };
         let dc = self.params.method == Method::Dc;
-        let work = |pos: &mut Positioner, chunk: &[crate::dmc::ActiveCube], out: &mut Vec<CubeVertex>| -> Result<()> {
+        let work = |pos: &mut Positioner,
+                    chunk: &[crate::dmc::ActiveCube],
+                    out: &mut Vec<CubeVertex>|
+         -> Result<()> {
             out.clear();
             for cube in chunk {
-                let idx = [cube.cube[0] as i64, cube.cube[1] as i64, cube.cube[2] as i64];
+                let idx = [
+                    cube.cube[0] as i64,
+                    cube.cube[1] as i64,
+                    cube.cube[2] as i64,
+                ];
                 if cube.patches == 1 || dc {
                     out.push(pos.position(&samples, idx)?);
                 } else {
@@ -892,9 +951,10 @@ impl<'a> Pass1<'a> {
                 .zip(positioners.iter_mut())
                 .map(|((chunk, out), pos)| s.spawn(move || work(pos, chunk, out)))
                 .collect();
-            handles
-                .into_iter()
-                .try_for_each(|h| h.join().unwrap_or_else(|_| Err(Error::Other("a positioning thread panicked".into()))))
+            handles.into_iter().try_for_each(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(Error::Other("a positioning thread panicked".into())))
+            })
         })
     }
 
@@ -930,7 +990,13 @@ impl<'a> Pass1<'a> {
     /// Slab s's near set is complete (slabs s−1, s, s+1 are done): keep its
     /// cubes that lie in it.
     fn finish_near(&mut self, s: usize) {
-        let slab = if self.prev.z == s { &self.prev } else if self.cur.z == s { &self.cur } else { return };
+        let slab = if self.prev.z == s {
+            &self.prev
+        } else if self.cur.z == s {
+            &self.cur
+        } else {
+            return;
+        };
         let slot = s % 3;
         if self.near_sets[slot].0 != s || self.near_sets[slot].1.is_empty() {
             return;

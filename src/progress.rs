@@ -102,7 +102,11 @@ impl Progress {
 
 fn emit_json(s: &JsonState, now: Instant) {
     let elapsed = now.duration_since(s.start).as_secs_f64();
-    let rate = if elapsed > 0.0 { s.done as f64 / elapsed } else { 0.0 };
+    let rate = if elapsed > 0.0 {
+        s.done as f64 / elapsed
+    } else {
+        0.0
+    };
     let eta = if rate > 0.0 {
         (s.total.saturating_sub(s.done)) as f64 / rate
     } else {

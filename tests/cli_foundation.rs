@@ -14,7 +14,9 @@ fn a_gibibyte_streams_from_synth_into_info_in_bounded_memory() {
     // 512×512×2048 u16 = 1 GiB through a pipe: neither process may hold it.
     let dims = "512,512,2048";
     let mut synth = crease()
-        .args(["synth", "box", "--dims", dims, "--rotate", "10,20,30", "-o", "-"])
+        .args([
+            "synth", "box", "--dims", dims, "--rotate", "10,20,30", "-o", "-",
+        ])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
@@ -28,7 +30,11 @@ fn a_gibibyte_streams_from_synth_into_info_in_bounded_memory() {
         .unwrap();
     let mut out = String::new();
     use std::io::Read;
-    info.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+    info.stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
     let mi = wait_measured(&mut info);
     let ms = wait_measured(&mut synth);
     assert_eq!((ms.code, mi.code), (0, 0));
@@ -37,8 +43,16 @@ fn a_gibibyte_streams_from_synth_into_info_in_bounded_memory() {
         ms.max_rss_bytes / MB,
         mi.max_rss_bytes / MB
     );
-    assert!(ms.max_rss_bytes < 150 * MB, "synth peak RSS {}", ms.max_rss_bytes);
-    assert!(mi.max_rss_bytes < 150 * MB, "info peak RSS {}", mi.max_rss_bytes);
+    assert!(
+        ms.max_rss_bytes < 150 * MB,
+        "synth peak RSS {}",
+        ms.max_rss_bytes
+    );
+    assert!(
+        mi.max_rss_bytes < 150 * MB,
+        "info peak RSS {}",
+        mi.max_rss_bytes
+    );
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["dims"], serde_json::json!([512, 512, 2048]));
     let iso = v["iso50"].as_f64().unwrap();
@@ -51,19 +65,43 @@ fn a_gibibyte_streams_from_synth_into_info_in_bounded_memory() {
 fn info_json_has_the_contract_fields() {
     let dir = tempfile::tempdir().unwrap();
     let vol = dir.path().join("v.nhdr");
-    let out = run(&["synth", "cylinder", "--dims", "24,20,16", "--spacing", "0.5,0.5,0.8", "-o", vol.to_str().unwrap()]);
+    let out = run(&[
+        "synth",
+        "cylinder",
+        "--dims",
+        "24,20,16",
+        "--spacing",
+        "0.5,0.5,0.8",
+        "-o",
+        vol.to_str().unwrap(),
+    ]);
     assert!(out.status.success());
     let out = run(&["info", vol.to_str().unwrap(), "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    for key in ["dims", "spacing", "dtype", "min", "max", "iso50", "histogram"] {
+    for key in [
+        "dims",
+        "spacing",
+        "dtype",
+        "min",
+        "max",
+        "iso50",
+        "histogram",
+    ] {
         assert!(v.get(key).is_some(), "missing {key}");
     }
     assert_eq!(v["spacing"], serde_json::json!([0.5, 0.5, 0.8]));
     assert_eq!(v["dtype"], "u16");
     let text = run(&["info", vol.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&text.stdout);
-    assert!(text.contains("iso50") && text.contains("24 x 20 x 16"), "{text}");
+    assert!(
+        text.contains("iso50") && text.contains("24 x 20 x 16"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -104,7 +142,11 @@ fn bad_inputs_fail_cleanly_with_exit_code_2() {
     for (path, needles) in &cases {
         let out = run(&["info", path]);
         let mut all = needles.clone();
-        let name = std::path::Path::new(path).file_name().unwrap().to_str().unwrap();
+        let name = std::path::Path::new(path)
+            .file_name()
+            .unwrap()
+            .to_str()
+            .unwrap();
         if !name.starts_with("trunc") {
             all.push(name);
         }
@@ -114,7 +156,11 @@ fn bad_inputs_fail_cleanly_with_exit_code_2() {
     let out = run(&["info", &raw, "--dims", "4,4,4", "--dtype", "u8"]);
     assert_clean_failure(&out, 2, &["data.raw", "64", "100"]);
     // A corrupt zstd stream.
-    let zst = write(d, "bad.raw.zst", b"\x28\xb5\x2f\xfd garbage garbage garbage");
+    let zst = write(
+        d,
+        "bad.raw.zst",
+        b"\x28\xb5\x2f\xfd garbage garbage garbage",
+    );
     let out = run(&["info", &zst, "--dims", "4,4,4", "--dtype", "u8"]);
     assert_clean_failure(&out, 2, &["bad.raw.zst"]);
 }
@@ -123,7 +169,14 @@ fn bad_inputs_fail_cleanly_with_exit_code_2() {
 fn a_failed_synth_leaves_no_file_behind() {
     let dir = tempfile::tempdir().unwrap();
     let vol = dir.path().join("v.nhdr");
-    let out = run(&["synth", "box", "--dims", "1,10,10", "-o", vol.to_str().unwrap()]);
+    let out = run(&[
+        "synth",
+        "box",
+        "--dims",
+        "1,10,10",
+        "-o",
+        vol.to_str().unwrap(),
+    ]);
     assert_clean_failure(&out, 2, &["dims"]);
     let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
     assert!(left.is_empty(), "left behind: {left:?}");

@@ -44,7 +44,10 @@ fn is_closed_and_oriented(m: &Mesh) -> bool {
 }
 
 fn dist(a: [f64; 3], b: [f32; 3]) -> f64 {
-    (0..3).map(|d| (a[d] - b[d] as f64).powi(2)).sum::<f64>().sqrt()
+    (0..3)
+        .map(|d| (a[d] - b[d] as f64).powi(2))
+        .sum::<f64>()
+        .sqrt()
 }
 
 fn synth(dir: &Path, name: &str, args: &[&str]) -> (String, GroundTruth) {
@@ -52,15 +55,35 @@ fn synth(dir: &Path, name: &str, args: &[&str]) -> (String, GroundTruth) {
     let truth = dir.join(format!("{name}.json"));
     let mut all = vec!["synth"];
     all.extend_from_slice(args);
-    all.extend_from_slice(&["--truth", truth.to_str().unwrap(), "-o", vol.to_str().unwrap()]);
+    all.extend_from_slice(&[
+        "--truth",
+        truth.to_str().unwrap(),
+        "-o",
+        vol.to_str().unwrap(),
+    ]);
     let out = run(&all);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    (vol.to_str().unwrap().to_string(), GroundTruth::read(&truth).unwrap())
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (
+        vol.to_str().unwrap().to_string(),
+        GroundTruth::read(&truth).unwrap(),
+    )
 }
 
 fn extract(vol: &str, iso: f64, out: &Path, extra: &[&str]) -> std::process::Output {
     let iso = iso.to_string();
-    let mut all = vec!["extract", vol, "--iso", &iso, "-o", out.to_str().unwrap(), "--quiet"];
+    let mut all = vec![
+        "extract",
+        vol,
+        "--iso",
+        &iso,
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ];
     all.extend_from_slice(extra);
     run(&all)
 }
@@ -68,31 +91,75 @@ fn extract(vol: &str, iso: f64, out: &Path, extra: &[&str]) -> std::process::Out
 #[test]
 fn an_axis_aligned_box_gives_its_8_corners_and_a_closed_accurate_surface() {
     let dir = tempfile::tempdir().unwrap();
-    let (vol, truth) = synth(dir.path(), "box", &["box", "--dims", "48,48,48", "--blur", "0.8"]);
+    let (vol, truth) = synth(
+        dir.path(),
+        "box",
+        &["box", "--dims", "48,48,48", "--blur", "0.8"],
+    );
     let mesh = dir.path().join("box.ply");
     let out = extract(&vol, truth.isovalue, &mesh, &[]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let m = read_mesh(&mesh);
     let corners: Vec<[f32; 3]> = m.verts.iter().filter(|v| v.1 == 2).map(|v| v.0).collect();
     assert_eq!(corners.len(), 8, "corner-class vertices");
     for c in &truth.corners {
-        let best = corners.iter().map(|&v| dist(c.position, v)).fold(f64::MAX, f64::min);
-        assert!(best <= 0.25, "corner {:?}: nearest corner vertex {best}", c.position);
+        let best = corners
+            .iter()
+            .map(|&v| dist(c.position, v))
+            .fold(f64::MAX, f64::min);
+        assert!(
+            best <= 0.25,
+            "corner {:?}: nearest corner vertex {best}",
+            c.position
+        );
     }
-    assert!(m.verts.iter().filter(|v| v.1 == 1).count() >= 12, "edge chains");
-    assert!(is_closed_and_oriented(&m), "closed, consistently oriented surface");
-    let mean = m.verts.iter().map(|v| truth.distance_to_surface([v.0[0] as f64, v.0[1] as f64, v.0[2] as f64])).sum::<f64>()
+    assert!(
+        m.verts.iter().filter(|v| v.1 == 1).count() >= 12,
+        "edge chains"
+    );
+    assert!(
+        is_closed_and_oriented(&m),
+        "closed, consistently oriented surface"
+    );
+    let mean = m
+        .verts
+        .iter()
+        .map(|v| truth.distance_to_surface([v.0[0] as f64, v.0[1] as f64, v.0[2] as f64]))
+        .sum::<f64>()
         / m.verts.len() as f64;
-    eprintln!("box: {} vertices, mean distance to the true surface {mean:.4} voxel", m.verts.len());
+    eprintln!(
+        "box: {} vertices, mean distance to the true surface {mean:.4} voxel",
+        m.verts.len()
+    );
     assert!(mean < 0.1, "mean distance {mean}");
 }
 
 #[test]
 fn dmc_without_merging_is_a_closed_manifold() {
     let dir = tempfile::tempdir().unwrap();
-    let (vol, truth) = synth(dir.path(), "blk", &["block", "--dims", "40,40,32", "--spacing", "1,1,1.5", "--rotate", "45,45,0", "--noise", "300"]);
+    let (vol, truth) = synth(
+        dir.path(),
+        "blk",
+        &[
+            "block",
+            "--dims",
+            "40,40,32",
+            "--spacing",
+            "1,1,1.5",
+            "--rotate",
+            "45,45,0",
+            "--noise",
+            "300",
+        ],
+    );
     let mesh = dir.path().join("blk.ply");
-    assert!(extract(&vol, truth.isovalue, &mesh, &["--no-merge"]).status.success());
+    assert!(extract(&vol, truth.isovalue, &mesh, &["--no-merge"])
+        .status
+        .success());
     let m = read_mesh(&mesh);
     assert!(!m.tris.is_empty());
     assert!(is_closed_and_oriented(&m));
@@ -106,10 +173,20 @@ fn no_surface_gives_an_empty_mesh_a_message_and_exit_0() {
     let dir = tempfile::tempdir().unwrap();
     let (vol, _) = synth(dir.path(), "b", &["box", "--dims", "12,12,12"]);
     let mesh = dir.path().join("empty.ply");
-    let out = run(&["extract", &vol, "--iso", "90000", "-o", mesh.to_str().unwrap()]);
+    let out = run(&[
+        "extract",
+        &vol,
+        "--iso",
+        "90000",
+        "-o",
+        mesh.to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(0));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("no surface") && stderr.contains("1000"), "{stderr}");
+    assert!(
+        stderr.contains("no surface") && stderr.contains("1000"),
+        "{stderr}"
+    );
     let m = read_mesh(&mesh);
     assert!(m.verts.is_empty() && m.tris.is_empty());
 }
@@ -128,12 +205,35 @@ fn nan_voxels_count_as_below_the_isovalue() {
     }
     v[0] = f32::NAN;
     let raw = dir.path().join("v.raw");
-    std::fs::write(&raw, v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>()).unwrap();
+    std::fs::write(
+        &raw,
+        v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>(),
+    )
+    .unwrap();
     let mesh = dir.path().join("v.ply");
     let report = dir.path().join("r.json");
-    let out = run(&["extract", raw.to_str().unwrap(), "--dims", "6,6,6", "--dtype", "f32", "--iso", "0.5", "-o", mesh.to_str().unwrap(), "--report", report.to_str().unwrap(), "--quiet"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let out = run(&[
+        "extract",
+        raw.to_str().unwrap(),
+        "--dims",
+        "6,6,6",
+        "--dtype",
+        "f32",
+        "--iso",
+        "0.5",
+        "-o",
+        mesh.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!(r["nan_voxels"], 1);
     let m = read_mesh(&mesh);
     assert!(is_closed_and_oriented(&m) && !m.tris.is_empty());
@@ -142,11 +242,21 @@ fn nan_voxels_count_as_below_the_isovalue() {
 #[test]
 fn output_bytes_do_not_depend_on_the_thread_count() {
     let dir = tempfile::tempdir().unwrap();
-    let (vol, truth) = synth(dir.path(), "f", &["flange", "--dims", "48,48,40", "--rotate", "20,30,10", "--noise", "200"]);
+    let (vol, truth) = synth(
+        dir.path(),
+        "f",
+        &[
+            "flange", "--dims", "48,48,40", "--rotate", "20,30,10", "--noise", "200",
+        ],
+    );
     let a = dir.path().join("a.ply");
     let b = dir.path().join("b.ply");
-    assert!(extract(&vol, truth.isovalue, &a, &["--threads", "1"]).status.success());
-    assert!(extract(&vol, truth.isovalue, &b, &["--threads", "2"]).status.success());
+    assert!(extract(&vol, truth.isovalue, &a, &["--threads", "1"])
+        .status
+        .success());
+    assert!(extract(&vol, truth.isovalue, &b, &["--threads", "2"])
+        .status
+        .success());
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
 }
 
@@ -169,7 +279,11 @@ fn the_authors_cube_gradients_give_its_8_corners() {
         mesh.to_str().unwrap(),
         "--quiet",
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let m = read_mesh(&mesh);
     assert_eq!(m.verts.iter().filter(|v| v.1 == 2).count(), 8);
 }
@@ -189,26 +303,51 @@ fn rotated_anisotropic_boxes_keep_their_corners() {
     };
     let (mut found, mut total) = (0, 0);
     for i in 0..20 {
-        let rot = format!("{:.2},{:.2},{:.2}", 360.0 * next(), 360.0 * next(), 360.0 * next());
-        let (vol, truth) = synth(dir.path(), &format!("r{i}"), &["box", "--dims", "40,40,28", "--spacing", "1,1,1.5", "--rotate", &rot]);
+        let rot = format!(
+            "{:.2},{:.2},{:.2}",
+            360.0 * next(),
+            360.0 * next(),
+            360.0 * next()
+        );
+        let (vol, truth) = synth(
+            dir.path(),
+            &format!("r{i}"),
+            &[
+                "box",
+                "--dims",
+                "40,40,28",
+                "--spacing",
+                "1,1,1.5",
+                "--rotate",
+                &rot,
+            ],
+        );
         let mesh = dir.path().join(format!("r{i}.ply"));
         assert!(extract(&vol, truth.isovalue, &mesh, &[]).status.success());
         let m = read_mesh(&mesh);
         for c in &truth.corners {
             total += 1;
-            let ok = m.verts.iter().any(|v| v.1 >= 1 && dist(c.position, v.0) <= 0.5);
+            let ok = m
+                .verts
+                .iter()
+                .any(|v| v.1 >= 1 && dist(c.position, v.0) <= 0.5);
             found += ok as usize;
         }
     }
     let share = found as f64 / total as f64;
-    eprintln!("rotated boxes: {found} of {total} corners ({:.1} %) have a sharp vertex within 0.5 voxel", 100.0 * share);
+    eprintln!(
+        "rotated boxes: {found} of {total} corners ({:.1} %) have a sharp vertex within 0.5 voxel",
+        100.0 * share
+    );
     assert!(share >= 0.95, "only {found} of {total}");
 }
 
 fn stdin_extract_rss(depth: usize) -> u64 {
     let dims = format!("512,512,{depth}");
     let mut synth = crease()
-        .args(["synth", "box", "--dims", &dims, "--rotate", "10,20,30", "-o", "-"])
+        .args([
+            "synth", "box", "--dims", &dims, "--rotate", "10,20,30", "-o", "-",
+        ])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
@@ -217,7 +356,19 @@ fn stdin_extract_rss(depth: usize) -> u64 {
     let dir = tempfile::tempdir().unwrap();
     let mesh = dir.path().join("m.ply");
     let mut ex = crease()
-        .args(["extract", "-", "--dims", &dims, "--dtype", "u16", "--iso", "15500", "-o", mesh.to_str().unwrap(), "--quiet"])
+        .args([
+            "extract",
+            "-",
+            "--dims",
+            &dims,
+            "--dtype",
+            "u16",
+            "--iso",
+            "15500",
+            "-o",
+            mesh.to_str().unwrap(),
+            "--quiet",
+        ])
         .stdin(pipe)
         .spawn()
         .unwrap();
@@ -231,7 +382,11 @@ fn stdin_extract_rss(depth: usize) -> u64 {
 fn extract_memory_is_flat_in_depth_on_stdin() {
     let a = stdin_extract_rss(1024);
     let b = stdin_extract_rss(2048);
-    eprintln!("extract peak RSS: depth 1024 {} MB, depth 2048 {} MB", a / 1_000_000, b / 1_000_000);
+    eprintln!(
+        "extract peak RSS: depth 1024 {} MB, depth 2048 {} MB",
+        a / 1_000_000,
+        b / 1_000_000
+    );
     assert!(a < 300_000_000, "depth 1024: {a}");
     assert!((b as f64) < 1.1 * a as f64, "depth 2048 {b} vs 1024 {a}");
 }

@@ -40,7 +40,12 @@ pub const DEMO_SYNTH: &[&str] = &[
 pub fn run(args: DemoArgs) -> Result<()> {
     std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
     let p = |name: &str| args.out.join(name).display().to_string();
-    let (vol, truth, mesh, report) = (p("block.nhdr"), p("block-truth.json"), p("block.ply"), p("block-report.json"));
+    let (vol, truth, mesh, report) = (
+        p("block.nhdr"),
+        p("block-truth.json"),
+        p("block.ply"),
+        p("block-report.json"),
+    );
     let mut synth: Vec<String> = vec!["synth".into()];
     synth.extend(DEMO_SYNTH.iter().map(|s| s.to_string()));
     synth.extend(["--truth".into(), truth.clone(), "-o".into(), vol.clone()]);
@@ -49,7 +54,12 @@ pub fn run(args: DemoArgs) -> Result<()> {
         let [bg, mat] = crease::synth::SynthSpec::default_range(crease::volume::Dtype::U16);
         0.5 * (bg + mat)
     };
-    let mut extract: Vec<String> = vec!["extract".into(), vol.clone(), "--iso".into(), format!("{truth_iso}")];
+    let mut extract: Vec<String> = vec![
+        "extract".into(),
+        vol.clone(),
+        "--iso".into(),
+        format!("{truth_iso}"),
+    ];
     extract.extend(["-o".into(), mesh.clone(), "--report".into(), report.clone()]);
     if let Some(t) = args.progress.threads {
         extract.extend(["--threads".into(), t.to_string()]);
@@ -62,7 +72,8 @@ pub fn run(args: DemoArgs) -> Result<()> {
             eprintln!("$ crease {}", cmd.join(" "));
         }
         let argv = std::iter::once("crease".to_string()).chain(cmd);
-        let cli = Cli::try_parse_from(argv).map_err(|e| Error::Other(format!("demo command line: {e}")))?;
+        let cli = Cli::try_parse_from(argv)
+            .map_err(|e| Error::Other(format!("demo command line: {e}")))?;
         super::run(cli)?;
     }
     if !args.progress.quiet {

@@ -73,7 +73,9 @@ pub fn run(args: ExtractArgs) -> Result<()> {
     let mut sink = create_writer(&args.output)?;
     let report = extract(
         src.as_mut(),
-        grad_src.as_deref_mut().map(|g| g as &mut dyn crease::volume::SliceSource),
+        grad_src
+            .as_deref_mut()
+            .map(|g| g as &mut dyn crease::volume::SliceSource),
         &params,
         sink.as_mut(),
     )?;
@@ -145,7 +147,9 @@ pub fn resolve_iso(text: &str, input: &InputArgs) -> Result<f32> {
         .parse()
         .map_err(|_| Error::Usage(format!("--iso must be a number or auto, got {text:?}")))?;
     if !v.is_finite() {
-        return Err(Error::Usage(format!("--iso must be a finite number, got {text:?}")));
+        return Err(Error::Usage(format!(
+            "--iso must be a finite number, got {text:?}"
+        )));
     }
     Ok(v)
 }
@@ -189,7 +193,8 @@ fn write_report(
     });
     let mut f = AtomicFile::create(path)?;
     let text = serde_json::to_string_pretty(&value).map_err(|e| Error::Other(e.to_string()))?;
-    f.write_all(text.as_bytes()).map_err(|e| Error::io(path, e))?;
+    f.write_all(text.as_bytes())
+        .map_err(|e| Error::io(path, e))?;
     f.write_all(b"\n").map_err(|e| Error::io(path, e))?;
     f.commit()
 }

@@ -40,7 +40,11 @@ pub fn run(args: GradientsArgs) -> Result<()> {
         dtype: Dtype::F32,
         endian: Endian::Little,
         components: 3,
-        compression: if args.compress { Compression::Zstd } else { Compression::None },
+        compression: if args.compress {
+            Compression::Zstd
+        } else {
+            Compression::None
+        },
     };
     let mut writer = VolumeWriter::create(&args.output, spec)?;
     let (stats, timings) = compute_gradients(
@@ -76,7 +80,8 @@ pub fn run(args: GradientsArgs) -> Result<()> {
     if let Some(path) = &args.report {
         let mut f = AtomicFile::create(path)?;
         let text = serde_json::to_string_pretty(&value).map_err(|e| Error::Other(e.to_string()))?;
-        f.write_all(text.as_bytes()).map_err(|e| Error::io(path, e))?;
+        f.write_all(text.as_bytes())
+            .map_err(|e| Error::io(path, e))?;
         f.commit()?;
     }
     Ok(())

@@ -79,14 +79,21 @@ fn print_text(info: &VolumeInfo, s: &StatsSummary) {
     } else {
         String::new()
     };
-    println!("dtype     {} ({} endian{comps})", info.dtype, info.endian.name());
+    println!(
+        "dtype     {} ({} endian{comps})",
+        info.dtype,
+        info.endian.name()
+    );
     println!("size      {:.1} MB", bytes / 1e6);
     match (s.min, s.max) {
         (Some(lo), Some(hi)) => println!("range     {lo} .. {hi}"),
         _ => println!("range     no finite samples"),
     }
     if s.nan_count > 0 {
-        println!("non-finite {} samples (treated as below any isovalue)", s.nan_count);
+        println!(
+            "non-finite {} samples (treated as below any isovalue)",
+            s.nan_count
+        );
     }
     match (s.background, s.material, s.iso50) {
         (Some(b), Some(m), Some(iso)) => {

@@ -85,16 +85,23 @@ impl InputArgs {
     }
 }
 
-fn parse_list<T: std::str::FromStr, const N: usize>(s: &str, what: &str) -> std::result::Result<[T; N], String> {
+fn parse_list<T: std::str::FromStr, const N: usize>(
+    s: &str,
+    what: &str,
+) -> std::result::Result<[T; N], String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if parts.len() != N {
         return Err(format!("expected {N} comma-separated {what}, got {s:?}"));
     }
     let mut out = Vec::with_capacity(N);
     for p in parts {
-        out.push(p.parse::<T>().map_err(|_| format!("{p:?} is not a valid {what}"))?);
+        out.push(
+            p.parse::<T>()
+                .map_err(|_| format!("{p:?} is not a valid {what}"))?,
+        );
     }
-    out.try_into().map_err(|_| "internal: wrong length".to_string())
+    out.try_into()
+        .map_err(|_| "internal: wrong length".to_string())
 }
 
 /// Parses `X,Y,Z` grid dims (each at least 1; the readers enforce ≥ 2).
@@ -122,7 +129,9 @@ pub fn parse_vec3(s: &str) -> std::result::Result<[f64; 3], String> {
 
 /// Parses a dtype name (`u8`, `i8`, `u16`, `i16`, `u32`, `i32`, `f32`, `f64`).
 pub fn parse_dtype(s: &str) -> std::result::Result<Dtype, String> {
-    Dtype::from_name(s).ok_or_else(|| format!("unknown dtype {s:?}: expected one of u8 i8 u16 i16 u32 i32 f32 f64"))
+    Dtype::from_name(s).ok_or_else(|| {
+        format!("unknown dtype {s:?}: expected one of u8 i8 u16 i16 u32 i32 f32 f64")
+    })
 }
 
 /// Parses `little` or `big`.

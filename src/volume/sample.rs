@@ -102,7 +102,12 @@ mod tests {
     #[test]
     fn integers_round_and_saturate() {
         let mut bytes = Vec::new();
-        encode(&[-5.0, 2.5, 300.0, f32::NAN], Dtype::U8, Endian::Little, &mut bytes);
+        encode(
+            &[-5.0, 2.5, 300.0, f32::NAN],
+            Dtype::U8,
+            Endian::Little,
+            &mut bytes,
+        );
         assert_eq!(bytes, [0, 3, 255, 0]);
     }
 

@@ -274,7 +274,11 @@ pub fn two_peaks(hist: &[u64]) -> Option<(usize, usize)> {
     let mut peaks: Vec<(f64, usize)> = Vec::new();
     for i in 0..n {
         let left = if i == 0 { f64::NEG_INFINITY } else { s[i - 1] };
-        let right = if i + 1 == n { f64::NEG_INFINITY } else { s[i + 1] };
+        let right = if i + 1 == n {
+            f64::NEG_INFINITY
+        } else {
+            s[i + 1]
+        };
         // Plateaus: the leftmost bin of a flat top counts.
         if s[i] > left && s[i] >= right && s[i] > 0.0 {
             peaks.push((prominence(&s, i), i));
@@ -347,7 +351,9 @@ mod tests {
         let mut st = VolumeStats::new(false);
         let mut x = 1u64;
         let mut rnd = || {
-            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((x >> 33) as f32 / (1u64 << 31) as f32) * 2.0 - 1.0
         };
         for _ in 0..20 {

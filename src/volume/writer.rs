@@ -157,16 +157,17 @@ fn meta_header(spec: &WriteSpec, data_file: &str) -> String {
         "ElementSpacing = {} {} {}\n",
         g.spacing[0], g.spacing[1], g.spacing[2]
     );
-    h += &format!(
-        "Offset = {} {} {}\n",
-        g.origin[0], g.origin[1], g.origin[2]
-    );
+    h += &format!("Offset = {} {} {}\n", g.origin[0], g.origin[1], g.origin[2]);
     if spec.components > 1 {
         h += &format!("ElementNumberOfChannels = {}\n", spec.components);
     }
     h += &format!(
         "BinaryDataByteOrderMSB = {}\n",
-        if spec.endian == Endian::Big { "True" } else { "False" }
+        if spec.endian == Endian::Big {
+            "True"
+        } else {
+            "False"
+        }
     );
     h += &format!("ElementType = {}\n", meta_type(spec.dtype));
     h += &format!("ElementDataFile = {data_file}\n");
@@ -203,24 +204,41 @@ impl VolumeWriter {
                 if comp != Compression::None {
                     return bad("stdout receives raw samples; compression is not available there");
                 }
-                DataSink::Plain(Box::new(std::io::BufWriter::with_capacity(1 << 20, std::io::stdout())), None)
+                DataSink::Plain(
+                    Box::new(std::io::BufWriter::with_capacity(
+                        1 << 20,
+                        std::io::stdout(),
+                    )),
+                    None,
+                )
             }
             Container::Raw => {
                 let zst = lower.ends_with(".zst");
                 match (zst, comp) {
-                    (true, Compression::None | Compression::Zstd) => Self::zstd_sink(AtomicFile::create(p)?, path)?,
-                    (false, Compression::None) => DataSink::Plain(Box::new(std::io::sink()), Some(AtomicFile::create(p)?)),
-                    _ => return bad("a raw file is written uncompressed (.raw) or as zstd (.raw.zst)"),
+                    (true, Compression::None | Compression::Zstd) => {
+                        Self::zstd_sink(AtomicFile::create(p)?, path)?
+                    }
+                    (false, Compression::None) => {
+                        DataSink::Plain(Box::new(std::io::sink()), Some(AtomicFile::create(p)?))
+                    }
+                    _ => {
+                        return bad(
+                            "a raw file is written uncompressed (.raw) or as zstd (.raw.zst)",
+                        )
+                    }
                 }
             }
             Container::NrrdAttached | Container::MetaAttached => {
                 let mut f = AtomicFile::create(p)?;
                 let text = if container == Container::NrrdAttached {
-                    let enc = match comp {
-                        Compression::None => "raw",
-                        Compression::Gzip => "gzip",
-                        Compression::Zstd => return bad("zstd needs a detached header (.nhdr): NRRD has no zstd encoding"),
-                    };
+                    let enc =
+                        match comp {
+                            Compression::None => "raw",
+                            Compression::Gzip => "gzip",
+                            Compression::Zstd => return bad(
+                                "zstd needs a detached header (.nhdr): NRRD has no zstd encoding",
+                            ),
+                        };
                     nrrd_header(&spec, enc, None)
                 } else {
                     if comp != Compression::None {
@@ -230,7 +248,10 @@ impl VolumeWriter {
                 };
                 f.write_all(text.as_bytes()).map_err(|e| Error::io(p, e))?;
                 match comp {
-                    Compression::Gzip => DataSink::Gzip(flate2::write::GzEncoder::new(f, flate2::Compression::fast())),
+                    Compression::Gzip => DataSink::Gzip(flate2::write::GzEncoder::new(
+                        f,
+                        flate2::Compression::fast(),
+                    )),
                     _ => DataSink::Plain(Box::new(std::io::sink()), Some(f)),
                 }
             }
@@ -241,7 +262,11 @@ impl VolumeWriter {
                 let dp = data_path(p, comp);
                 let dname = file_name(&dp);
                 let text = if container == Container::NrrdDetached {
-                    let enc = if comp == Compression::Gzip { "gzip" } else { "raw" };
+                    let enc = if comp == Compression::Gzip {
+                        "gzip"
+                    } else {
+                        "raw"
+                    };
                     nrrd_header(&spec, enc, Some(&dname))
                 } else {
                     meta_header(&spec, &dname)
@@ -251,7 +276,10 @@ impl VolumeWriter {
                 match comp {
                     Compression::None => DataSink::Plain(Box::new(std::io::sink()), Some(f)),
                     Compression::Zstd => Self::zstd_sink(f, path)?,
-                    Compression::Gzip => DataSink::Gzip(flate2::write::GzEncoder::new(f, flate2::Compression::fast())),
+                    Compression::Gzip => DataSink::Gzip(flate2::write::GzEncoder::new(
+                        f,
+                        flate2::Compression::fast(),
+                    )),
                 }
             }
         };
@@ -289,7 +317,9 @@ impl VolumeWriter {
             )));
         }
         if self.slices_written >= self.spec.grid.dims[2] {
-            return Err(Error::Other("internal: more slices written than the volume has".into()));
+            return Err(Error::Other(
+                "internal: more slices written than the volume has".into(),
+            ));
         }
         self.buf.clear();
         encode(slice, self.spec.dtype, self.spec.endian, &mut self.buf);
