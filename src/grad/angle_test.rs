@@ -167,6 +167,7 @@ fn counts_avx2(here: GradRow, rows: [GradRow; 4], rule: &AngleRule, counts: &mut
     counts_any(here, rows, rule, counts)
 }
 
+/// [`counts_row`] for the sign of cos θ.
 #[inline(always)]
 fn counts_any(here: GradRow, rows: [GradRow; 4], rule: &AngleRule, counts: &mut [f64]) {
     if rule.cos >= 0.0 {
@@ -176,6 +177,8 @@ fn counts_any(here: GradRow, rows: [GradRow; 4], rule: &AngleRule, counts: &mut 
     }
 }
 
+/// The row's counts: the x−1 and x+1 neighbours within the row (none at its
+/// ends), then the four other rows.
 #[inline(always)]
 fn counts_row<const POS: bool>(
     h: GradRow,

@@ -289,8 +289,9 @@ pub(crate) fn simd_available() -> bool {
 /// window of scalar slices, and returns its counts.
 ///
 /// A one-shot convenience around [`GradientStage`]: it computes the three
-/// central-difference slices it needs from scratch. Sliding along z, keep one
-/// `GradientStage` instead so that each of them is computed once. `mask`
+/// central-difference slices it needs from scratch (and starts its threads).
+/// Sliding along z, keep one `GradientStage` instead so that each of them is
+/// computed once. `mask`
 /// (nx·ny, x fastest) restricts the work to the vertices marked true; the
 /// others are set to zero and not counted.
 pub fn gradient_slice(

@@ -4,7 +4,7 @@
 //! Computing gradient slice z:
 //! 1. make sure the central differences of slices z−1, z, z+1 are in the ring
 //!    (3 slots, tagged by z; sliding along z computes one new slice per step);
-//! 2. cut the rows into chunks that the threads take from a queue; per row,
+//! 2. cut the rows into chunks that the stage's thread pool works through; per row,
 //!    AngleTest's agreement counts are computed for the whole row at once (a
 //!    loop that vectorises), then every vertex of the row is classified by
 //!    [`decide`] (magnitude, AngleTest, ScalarTest). Chunks write disjoint
@@ -18,7 +18,8 @@ use super::scalar_test::{scalar_test, ScalarRule, ScalarScratch};
 use super::{GradOutcome, GradParams, GradStats, GradientMode};
 use crate::error::{Error, Result};
 use crate::volume::{Grid, SliceWindow};
-use std::sync::Mutex;
+use rayon::prelude::*;
+use rayon::ThreadPool;
 
 /// Everything a vertex classification needs, precomputed from the parameters.
 #[derive(Clone, Copy, Debug)]
@@ -193,20 +194,33 @@ fn grad_row(data: &[f32], j: usize, nx: usize) -> GradRow<'_> {
 pub struct GradientStage {
     grid: Grid,
     consts: Consts,
-    threads: usize,
+    /// The worker threads (none when running serially): a pool made once,
+    /// because starting threads for every slice costs as much as the slice.
+    pool: Option<ThreadPool>,
     ring: [CdSlice; 3],
     /// One row of zero gradients: the neighbours off the grid.
     zeros: Vec<f32>,
 }
 
 impl GradientStage {
-    /// A stage for `grid` with `params`, using up to `threads` threads per slice
-    /// (1 = serial; 0 is treated as 1). Fails on invalid parameters or spacing.
+    /// A stage for `grid` with `params`, computing each slice on `threads`
+    /// threads of its own pool (1 or 0 = serially on the caller's thread).
+    /// Fails on invalid parameters or spacing, or if the threads cannot start.
     pub fn new(grid: Grid, params: GradParams, threads: usize) -> Result<Self> {
+        let pool = match threads {
+            0 | 1 => None,
+            t => Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(t)
+                    .thread_name(|i| format!("crease-grad-{i}"))
+                    .build()
+                    .map_err(|e| Error::Other(format!("cannot start {t} gradient threads: {e}")))?,
+            ),
+        };
         Ok(GradientStage {
             consts: Consts::new(&grid, &params)?,
             grid,
-            threads: threads.max(1),
+            pool,
             ring: Default::default(),
             zeros: vec![0.0; 3 * grid.dims[0]],
         })
@@ -281,7 +295,9 @@ impl GradientStage {
             nx,
             ny,
         };
-        let band_stats = run_bands(out, nx, ny, self.threads, |j0, rows| ctx.rows(j0, rows))?;
+        let band_stats = run_bands(out, nx, ny, self.pool.as_ref(), |j0, rows| {
+            ctx.rows(j0, rows)
+        });
         for s in &band_stats {
             stats.merge(s);
         }
@@ -330,10 +346,16 @@ impl GradientStage {
             .get(zi)
             .ok_or_else(|| Error::Other(format!("scalar slice {zz} is off the grid")))?;
         let (below, above) = (window.get(zi - 1), window.get(zi + 1));
-        run_bands(&mut slot.data, 3 * nx, ny, self.threads, |j0, rows| {
-            let j1 = j0 + rows.len() / (3 * nx);
-            central_rows(below, here, above, nx, ny, j0..j1, rows);
-        })?;
+        run_bands(
+            &mut slot.data,
+            3 * nx,
+            ny,
+            self.pool.as_ref(),
+            |j0, rows| {
+                let j1 = j0 + rows.len() / (3 * nx);
+                central_rows(below, here, above, nx, ny, j0..j1, rows);
+            },
+        );
         slot.z = Some(zz);
         Ok(free)
     }
@@ -440,50 +462,30 @@ impl SliceCtx<'_> {
 }
 
 /// Runs `f(first_row, rows)` over `data` (ny rows of `row_len`) cut into
-/// chunks of whole rows, on up to `threads` threads (this one included) that
-/// take chunks from a shared queue until none is left, so that a thread which
-/// starts late or meets slow rows does not hold the others up. Returns the
-/// chunks' results in no particular order (callers only add them up). Each
-/// chunk's output depends only on its rows, never on which thread ran it.
+/// chunks of whole rows, on `pool` if there is one (work-stealing, so a slow
+/// chunk does not hold the others up), and returns the chunks' results in row
+/// order. Each chunk's output depends only on its rows, never on which thread
+/// ran it.
 fn run_bands<T, R, F>(
     data: &mut [T],
     row_len: usize,
     ny: usize,
-    threads: usize,
+    pool: Option<&ThreadPool>,
     f: F,
-) -> Result<Vec<R>>
+) -> Vec<R>
 where
     T: Send,
     R: Send,
     F: Fn(usize, &mut [T]) -> R + Sync,
 {
-    let workers = threads.clamp(1, ny.max(1));
-    if workers == 1 || row_len == 0 {
-        return Ok(vec![f(0, data)]);
-    }
-    let rows_per = ny.div_ceil(4 * workers).max(1);
-    let queue = Mutex::new(data.chunks_mut(rows_per * row_len).enumerate());
-    // The next chunk; the lock is released before the chunk is worked on. A
-    // poisoned queue means another worker panicked; its join reports it.
-    let next = || queue.lock().ok().and_then(|mut q| q.next());
-    let work = || {
-        let mut results = Vec::new();
-        loop {
-            let Some((b, rows)) = next() else {
-                return results;
-            };
-            results.push(f(b * rows_per, rows));
-        }
+    let Some(pool) = pool.filter(|_| row_len > 0 && ny > 1) else {
+        return vec![f(0, data)];
     };
-    std::thread::scope(|s| {
-        let handles: Vec<_> = (1..workers).map(|_| s.spawn(work)).collect();
-        let mut results = work();
-        for h in handles {
-            let r = h
-                .join()
-                .map_err(|_| Error::Other("a gradient worker thread panicked".into()))?;
-            results.extend(r);
-        }
-        Ok(results)
+    let rows_per = ny.div_ceil(4 * pool.current_num_threads()).max(1);
+    pool.install(|| {
+        data.par_chunks_mut(rows_per * row_len)
+            .enumerate()
+            .map(|(b, rows)| f(b * rows_per, rows))
+            .collect()
     })
 }
