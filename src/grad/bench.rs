@@ -5,7 +5,8 @@
 //! CARGO_TARGET_DIR=/work/target-grad cargo test --release --lib grad::bench -- --ignored --nocapture
 //! ```
 //!
-//! `CREASE_BENCH_N` sets the edge of the cubic volume (default 256),
+//! `CREASE_BENCH_N` sets the edge of the volume (default 256), `CREASE_BENCH_NZ`
+//! its depth if not cubic,
 //! `CREASE_BENCH_FIELD=smooth` or `=pure` runs one field only,
 //! `CREASE_BENCH_REPS` the repetitions (default 3; the best is reported). Two fields:
 //! a smooth radial ramp with noise (most vertices pass AngleTest, so ScalarTest
@@ -51,17 +52,18 @@ fn cpu_seconds() -> f64 {
     ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
-/// Runs every gradient slice of an n³ volume; returns wall seconds, CPU
-/// seconds and counts.
+/// Runs every gradient slice of an n×n×`slices.len()` volume; returns wall
+/// seconds, CPU seconds and counts.
 fn run(n: usize, slices: &[Vec<f32>], threads: usize) -> (f64, f64, GradStats) {
-    let grid = Grid::new([n, n, n], [1.0; 3]);
+    let nz = slices.len();
+    let grid = Grid::new([n, n, nz], [1.0; 3]);
     let p = GradParams::default();
     let mut stage = GradientStage::new(grid, p, threads).expect("valid parameters");
-    let mut w = SliceWindow::new(n * n, p.window_capacity(), n);
+    let mut w = SliceWindow::new(n * n, p.window_capacity(), nz);
     let mut out = vec![[0.0f32; 3]; n * n];
     let mut stats = GradStats::default();
     let (t0, c0) = (Instant::now(), cpu_seconds());
-    for z in 0..n {
+    for z in 0..nz {
         while w.next_z() <= *stage.needed_slices(z).end() {
             let zz = w.next_z();
             w.push(&slices[zz]);
@@ -83,12 +85,13 @@ fn throughput_of_all_gradient_slices() {
             .unwrap_or(d)
     };
     let (n, reps) = (env("CREASE_BENCH_N", 256), env("CREASE_BENCH_REPS", 3));
+    let nz = env("CREASE_BENCH_NZ", n);
     let only = std::env::var("CREASE_BENCH_FIELD").unwrap_or_default();
     for (name, smooth, amp) in [("smooth+noise", true, 2.0), ("pure noise", false, 100.0)] {
         if !only.is_empty() && !name.starts_with(only.as_str()) {
             continue;
         }
-        let slices: Vec<Vec<f32>> = (0..n)
+        let slices: Vec<Vec<f32>> = (0..nz)
             .map(|z| {
                 let mut s = vec![0.0f32; n * n];
                 bench_slice(n, z, smooth, amp, &mut s);
@@ -106,11 +109,11 @@ fn throughput_of_all_gradient_slices() {
                 stats = st;
             }
         }
-        let vox = (n * n * n) as f64;
+        let vox = (n * n * nz) as f64;
         let st = stats;
         for (t, (secs, cpu)) in best.into_iter().enumerate() {
             println!(
-                "{name:>13} {n}^3 threads {}: best of {reps}: {:.3} s wall, {:.1} M voxels/s \
+                "{name:>13} {n}x{n}x{nz} threads {}: best of {reps}: {:.3} s wall, {:.1} M voxels/s \
                  ({:.1} M voxels per CPU-second; reliable {:.1}%, angle {:.1}%, scalar {:.1}%)",
                 t + 1,
                 secs,

@@ -2,14 +2,17 @@
 //! central-difference slices, the vertex mask of lazy mode and row-parallelism.
 //!
 //! Computing gradient slice z:
-//! 1. make sure the central differences of slices z−1, z, z+1 are in the ring
-//!    (3 slots, tagged by z; sliding along z computes one new slice per step);
-//! 2. cut the rows into chunks that the stage's thread pool works through; per row,
-//!    AngleTest's agreement counts are computed for the whole row at once (a
-//!    loop that vectorises), then every vertex of the row is classified by
-//!    [`decide`] (magnitude, AngleTest, ScalarTest). Chunks write disjoint
-//!    rows and return counts, which are summed, so the output does not
-//!    depend on the thread count.
+//! 1. make sure the central differences of slices z−1 and z are in the ring
+//!    (3 slots, tagged by z; when sliding along z they already are);
+//! 2. cut the rows into chunks that the stage's thread pool works through.
+//!    A chunk first computes slice z+1's central differences for its own rows
+//!    (the only part of them its rows read) into the ring's free slot, then,
+//!    per row, AngleTest's agreement counts for the whole row at once (a loop
+//!    that vectorises), then classifies every vertex with [`decide`]
+//!    (magnitude, AngleTest, ScalarTest). Chunks write disjoint rows and
+//!    return counts, which are summed, so the output does not depend on the
+//!    thread count. One parallel pass per slice: on a machine where waking
+//!    the pool costs tens of microseconds, that matters.
 
 use super::angle_test::{agree_counts_row, angle_test, widen, AngleRule, GradRow};
 use super::block::{Cube, Scalars};
@@ -280,8 +283,19 @@ impl GradientStage {
         if n == 0 {
             return Ok(());
         }
-        let slots = self.prepare_ring(window, z)?;
+        let (slots, fresh) = self.prepare_ring(window, z)?;
         let [nx, ny, _] = self.grid.dims;
+        // Slice z+1's central differences, if new, are computed by the row
+        // chunks themselves (row j needs only row j of them): one parallel
+        // pass per slice instead of two.
+        let mut fresh_data = fresh.map(|s| std::mem::take(&mut self.ring[s].data));
+        let fresh_src = match &mut fresh_data {
+            Some(d) => {
+                d.resize(3 * n, 0.0);
+                Some(central_sources(window, z + 1)?)
+            }
+            None => None,
+        };
         let ring = &self.ring;
         let cd = |s: Option<usize>| s.map(|s| ring[s].data.as_slice());
         let ctx = SliceCtx {
@@ -295,30 +309,75 @@ impl GradientStage {
             nx,
             ny,
         };
-        let band_stats = run_bands(out, nx, ny, self.pool.as_ref(), |j0, rows| {
-            ctx.rows(j0, rows)
-        });
-        for s in &band_stats {
+        let fresh_rows = fresh_data.as_deref_mut();
+        let chunk_stats = run_bands(
+            out,
+            nx,
+            fresh_rows,
+            3 * nx,
+            ny,
+            self.pool.as_ref(),
+            |j0, rows, above| {
+                let above = above.map(|cd_rows| {
+                    if let Some((lo, here, hi)) = fresh_src {
+                        let j1 = j0 + rows.len() / nx;
+                        central_rows(lo, here, hi, nx, ny, j0..j1, cd_rows);
+                    }
+                    (&*cd_rows, j0)
+                });
+                ctx.rows(j0, rows, above)
+            },
+        );
+        for s in &chunk_stats {
             stats.merge(s);
+        }
+        if let (Some(slot), Some(data)) = (fresh, fresh_data) {
+            (self.ring[slot].data, self.ring[slot].z) = (data, Some(z + 1));
         }
         Ok(())
     }
 
-    /// Makes sure the ring holds the central differences that gradient slice z
-    /// uses and returns their slots (z−1, z, z+1; `None` off the grid or unused).
-    fn prepare_ring(&mut self, window: &SliceWindow<f32>, z: usize) -> Result<[Option<usize>; 3]> {
+    /// Makes sure the ring holds the central differences of slices z−1 and z
+    /// and returns the slots of z−1, z and z+1 (`None` off the grid or
+    /// unused), plus, if slice z+1's are not there yet, the free slot they
+    /// are to be computed into.
+    #[allow(clippy::type_complexity)]
+    fn prepare_ring(
+        &mut self,
+        window: &SliceWindow<f32>,
+        z: usize,
+    ) -> Result<([Option<usize>; 3], Option<usize>)> {
         let nz = self.grid.dims[2];
         let wanted: [Option<usize>; 3] = match self.consts.mode {
             GradientMode::Central => [None, Some(z), None],
             GradientMode::Reliable => [z.checked_sub(1), Some(z), Some(z + 1).filter(|&a| a < nz)],
         };
         let mut slots = [None; 3];
-        for (t, want) in wanted.iter().enumerate() {
-            if let Some(zz) = *want {
+        for t in 0..2 {
+            if let Some(zz) = wanted[t] {
                 slots[t] = Some(self.ensure(window, zz, &wanted)?);
             }
         }
-        Ok(slots)
+        let mut fresh = None;
+        if let Some(zz) = wanted[2] {
+            match self.ring.iter().position(|c| c.z == Some(zz)) {
+                Some(s) => slots[2] = Some(s),
+                None => {
+                    let s = self.free_slot(&wanted)?;
+                    self.ring[s].z = None;
+                    fresh = Some(s);
+                }
+            }
+        }
+        Ok((slots, fresh))
+    }
+
+    /// A ring slot that holds none of the `wanted` slices.
+    fn free_slot(&self, wanted: &[Option<usize>; 3]) -> Result<usize> {
+        self.ring
+            .iter()
+            .position(|c| c.z.is_none_or(|t| !wanted.contains(&Some(t))))
+            .ok_or_else(|| Error::Other("gradient ring has no free slot".into()))
     }
 
     /// The ring slot holding central differences of slice `zz`, computing them
@@ -332,33 +391,42 @@ impl GradientStage {
         if let Some(s) = self.ring.iter().position(|c| c.z == Some(zz)) {
             return Ok(s);
         }
-        let free = self
-            .ring
-            .iter()
-            .position(|c| c.z.is_none_or(|t| !wanted.contains(&Some(t))))
-            .ok_or_else(|| Error::Other("gradient ring has no free slot".into()))?;
+        let free = self.free_slot(wanted)?;
         let [nx, ny, _] = self.grid.dims;
+        let (lo, here, hi) = central_sources(window, zz)?;
         let slot = &mut self.ring[free];
         slot.z = None;
         slot.data.resize(3 * nx * ny, 0.0);
-        let zi = zz as isize;
-        let here = window
-            .get(zi)
-            .ok_or_else(|| Error::Other(format!("scalar slice {zz} is off the grid")))?;
-        let (below, above) = (window.get(zi - 1), window.get(zi + 1));
+        let none: Option<&mut [f32]> = None;
         run_bands(
             &mut slot.data,
             3 * nx,
+            none,
+            0,
             ny,
             self.pool.as_ref(),
-            |j0, rows| {
+            |j0, rows, _| {
                 let j1 = j0 + rows.len() / (3 * nx);
-                central_rows(below, here, above, nx, ny, j0..j1, rows);
+                central_rows(lo, here, hi, nx, ny, j0..j1, rows);
             },
         );
         slot.z = Some(zz);
         Ok(free)
     }
+}
+
+/// The scalar slices zz−1, zz, zz+1 that slice zz's central differences read
+/// (`None` off the grid).
+#[allow(clippy::type_complexity)]
+fn central_sources(
+    window: &SliceWindow<f32>,
+    zz: usize,
+) -> Result<(Option<&[f32]>, &[f32], Option<&[f32]>)> {
+    let zi = zz as isize;
+    let here = window
+        .get(zi)
+        .ok_or_else(|| Error::Other(format!("scalar slice {zz} is off the grid")))?;
+    Ok((window.get(zi - 1), here, window.get(zi + 1)))
 }
 
 /// A masked row with fewer than 1 selected vertex in this many is tested
@@ -400,7 +468,10 @@ impl SliceCtx<'_> {
     /// AngleTest's counts come from the whole-row loop, except in rows where
     /// a mask selects fewer than 1 vertex in [`SPARSE_ROW`]: there each masked
     /// vertex is tested alone (the same arithmetic, so the same result).
-    fn rows(&self, j0: usize, out: &mut [[f32; 3]]) -> GradStats {
+    ///
+    /// `above`, if given, holds slice z+1's central differences for exactly
+    /// these rows (from row `.1` on), in place of `self.above`.
+    fn rows(&self, j0: usize, out: &mut [[f32; 3]], above: Option<(&[f32], usize)>) -> GradStats {
         let mut stats = GradStats::default();
         let nx = self.nx;
         let mut counts = vec![0.0f64; nx];
@@ -416,7 +487,7 @@ impl SliceCtx<'_> {
             }
             let here = grad_row(self.here, j, nx);
             let whole_row = selected * SPARSE_ROW >= nx;
-            let vertical = self.vertical_rows(j);
+            let vertical = self.vertical_rows(j, above);
             if c.mode == GradientMode::Reliable && whole_row {
                 agree_counts_row(here, vertical, &c.angle, &mut counts);
             }
@@ -445,14 +516,23 @@ impl SliceCtx<'_> {
         stats
     }
 
-    /// The gradient rows at y−1, y+1, z−1, z+1 of row j (zeros off the grid).
-    fn vertical_rows(&self, j: usize) -> [GradRow<'_>; 4] {
+    /// The gradient rows at y−1, y+1, z−1, z+1 of row j (zeros off the grid),
+    /// z+1 from `above` (rows from `.1` on) if given.
+    fn vertical_rows<'s>(
+        &'s self,
+        j: usize,
+        above: Option<(&'s [f32], usize)>,
+    ) -> [GradRow<'s>; 4] {
         let nx = self.nx;
+        let up = match above {
+            Some((d, first)) => (Some(d), Some(j - first)),
+            None => (self.above, Some(j)),
+        };
         let rows: [(Option<&[f32]>, Option<usize>); 4] = [
             (Some(self.here), j.checked_sub(1)),
             (Some(self.here), Some(j + 1).filter(|&t| t < self.ny)),
             (self.below, Some(j)),
-            (self.above, Some(j)),
+            up,
         ];
         rows.map(|r| match r {
             (Some(d), Some(j)) => grad_row(d, j, nx),
@@ -461,31 +541,39 @@ impl SliceCtx<'_> {
     }
 }
 
-/// Runs `f(first_row, rows)` over `data` (ny rows of `row_len`) cut into
+/// Runs `f(first_row, rows, rows_b)` over `data` (ny rows of `row_len`),
+/// and in step over `data_b` (ny rows of `row_len_b`) if given, cut into
 /// chunks of whole rows, on `pool` if there is one (work-stealing, so a slow
-/// chunk does not hold the others up), and returns the chunks' results in row
+/// chunk does not hold the others up); returns the chunks' results in row
 /// order. Each chunk's output depends only on its rows, never on which thread
 /// ran it.
-fn run_bands<T, R, F>(
+fn run_bands<T, U, R, F>(
     data: &mut [T],
     row_len: usize,
+    data_b: Option<&mut [U]>,
+    row_len_b: usize,
     ny: usize,
     pool: Option<&ThreadPool>,
     f: F,
 ) -> Vec<R>
 where
     T: Send,
+    U: Send,
     R: Send,
-    F: Fn(usize, &mut [T]) -> R + Sync,
+    F: Fn(usize, &mut [T], Option<&mut [U]>) -> R + Sync,
 {
     let Some(pool) = pool.filter(|_| row_len > 0 && ny > 1) else {
-        return vec![f(0, data)];
+        return vec![f(0, data, data_b)];
     };
     let rows_per = ny.div_ceil(4 * pool.current_num_threads()).max(1);
-    pool.install(|| {
-        data.par_chunks_mut(rows_per * row_len)
-            .enumerate()
-            .map(|(b, rows)| f(b * rows_per, rows))
-            .collect()
+    let chunks = data.par_chunks_mut(rows_per * row_len).enumerate();
+    pool.install(|| match data_b {
+        Some(b) if row_len_b > 0 => chunks
+            .zip(b.par_chunks_mut(rows_per * row_len_b))
+            .map(|((k, rows), rows_b)| f(k * rows_per, rows, Some(rows_b)))
+            .collect(),
+        _ => chunks
+            .map(|(k, rows)| f(k * rows_per, rows, None))
+            .collect(),
     })
 }
