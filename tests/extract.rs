@@ -43,6 +43,14 @@ fn is_closed_and_oriented(m: &Mesh) -> bool {
     edges.values().all(|&c| c == 101)
 }
 
+/// Distance in voxels: after τ, the map of the grid to the unit grid.
+fn unit_dist(a: [f64; 3], b: [f32; 3], spacing: [f64; 3]) -> f64 {
+    (0..3)
+        .map(|d| ((a[d] - b[d] as f64) / spacing[d]).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
 fn dist(a: [f64; 3], b: [f32; 3]) -> f64 {
     (0..3)
         .map(|d| (a[d] - b[d] as f64).powi(2))
@@ -289,7 +297,6 @@ fn the_authors_cube_gradients_give_its_8_corners() {
 }
 
 #[test]
-#[ignore = "issue 4 open: on rotated boxes with spacing 1,1,1.5 only ~10 % of corners get a sharp vertex within 0.5 voxel (README, Status)"]
 fn rotated_anisotropic_boxes_keep_their_corners() {
     // 20 seeded random orientations, spacing 1,1,1.5: every true corner should have
     // a corner- or edge-class vertex within 0.5 voxel.
@@ -327,11 +334,18 @@ fn rotated_anisotropic_boxes_keep_their_corners() {
         let m = read_mesh(&mesh);
         for c in &truth.corners {
             total += 1;
-            let ok = m
-                .verts
-                .iter()
-                .any(|v| v.1 >= 1 && dist(c.position, v.0) <= 0.5);
-            found += ok as usize;
+            let near = |class: u8| {
+                m.verts
+                    .iter()
+                    .filter(|v| v.1 >= class)
+                    .map(|v| unit_dist(c.position, v.0, [1.0, 1.0, 1.5]))
+                    .fold(f64::MAX, f64::min)
+            };
+            let (sharp, corner) = (near(1), near(2));
+            if sharp > 0.5 {
+                eprintln!("  {rot}: corner {:?} nearest sharp {sharp:.2}, nearest corner-class {corner:.2} voxel", c.position);
+            }
+            found += (sharp <= 0.5) as usize;
         }
     }
     let share = found as f64 / total as f64;

@@ -105,20 +105,42 @@ pub enum GradientSet {
     CubeCorners,
 }
 
+/// Where the plane of a chosen gradient passes (its offset along the normal).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlaneOffset {
+    /// Through the isovalue crossings (linear interpolation) of the vertex's
+    /// bipolar grid edges, with the vertex's gradient as normal. A CT edge
+    /// profile is an erf, not a ramp: extrapolating linearly from a vertex a voxel
+    /// away misplaces the plane by up to ~0.7 σ, and near corners the vertices on
+    /// one side dominate, which moved corners by a voxel on rotated boxes. The
+    /// crossing sits in the near-linear middle of the profile. The default.
+    #[default]
+    Crossing,
+    /// The paper's π_v = {x : s_v + g_v·(x − v) = σ}: linear extrapolation from v.
+    Vertex,
+}
+
 /// The tunables of vertex positioning; [`Default`] gives the paper's values.
 ///
 /// Distances are in unit-grid (τ-space) units, i.e. voxel edges.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct PositionParams {
-    /// Singular values of the normal matrix below this fraction of the largest
-    /// are set to zero (paper Section 6: 0.1).
+    /// Singular values of the 3×3 normal matrix Σ n nᵀ below this fraction of
+    /// the largest are set to zero (paper Section 6: 0.1; see position.rs).
     pub sv_threshold: f64,
     /// Edge of the extended neighbourhood's cubic subgrid, in vertices (8: the
     /// 8×8×8 subgrid of Section 6). See [`subgrid_offsets`] for how it is centred.
     pub merge_subgrid: usize,
     /// A point farther than this outside its cube (τ-space, L∞) is "far" and is
-    /// recomputed with fewer singular values (1.0, as the authors' code).
+    /// recomputed with fewer singular values. 2.0 (the authors' code uses 1.0):
+    /// a CT point spread of σ rounds a 90° corner's level set back by ≈ 0.8 σ per
+    /// axis, so the true corner can lie more than a voxel outside every active
+    /// cube; with 1.0 a quarter of the corners of rotated boxes (spacing 1,1,1.5,
+    /// σ = 0.8) were lost to the fallback.
     pub far_dist: f64,
+    /// Where each gradient's plane passes.
+    pub plane_offset: PlaneOffset,
     /// Which gradients are used.
     pub gradient_set: GradientSet,
 }
@@ -128,7 +150,8 @@ impl Default for PositionParams {
         PositionParams {
             sv_threshold: 0.1,
             merge_subgrid: 8,
-            far_dist: 1.0,
+            far_dist: 2.0,
+            plane_offset: PlaneOffset::Crossing,
             gradient_set: GradientSet::Extended,
         }
     }

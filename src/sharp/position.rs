@@ -6,8 +6,13 @@
 //! the plane n·x = d with n = g_v/|g_v| and d = n·p_v − (s_v − iso)/|g_v|. With A
 //! the N×3 matrix of the normals, the singular values of A are the square roots
 //! of the eigenvalues of the 3×3 AᵀA = Σ n nᵀ, computed with nalgebra's
-//! symmetric eigen decomposition. They are normalised by the largest, those
-//! below `sv_threshold` are set to zero, and k = the number kept:
+//! symmetric eigen decomposition. `sv_threshold` (0.1) is applied to the
+//! singular values of that 3×3 normal matrix — its eigenvalues λ, normalised by
+//! the largest — as the authors' code does; in terms of the singular values σ of
+//! the N×3 matrix that is σ/σmax ≥ √0.1 ≈ 0.32. (Applied to σ/σmax directly,
+//! 0.1 turned cubes whose third direction was barely supported into corners,
+//! placed a voxel or more from the true corner on rotated boxes.) k = the number
+//! kept:
 //!
 //! ```text
 //!   k = 1  smooth (one plane direction)   x moves only along n
@@ -29,7 +34,7 @@
 //! candidate (the authors' code leaves k undefined there, reference-notes §7.2).
 
 use super::neighbourhood::{is_below, GradientSelector, SelectedGradient, SelectionStats};
-use super::{GridSamples, PositionParams};
+use super::{GradientSet, GridSamples, PlaneOffset, PositionParams};
 use crate::dmc::{CORNER_OFFSETS, EDGE_AXIS, EDGE_CORNERS};
 use crate::error::{Error, Result};
 use crate::volume::Grid;
@@ -189,7 +194,15 @@ impl Positioner {
         let chosen = self
             .selector
             .select(samples, &self.grid, cube, self.iso, set);
-        let planes = Planes::accumulate(&self.grid, chosen, self.iso, x0);
+        // The dual contouring baseline keeps the paper's vertex planes: it is the
+        // reference the comparison of paper Table 5 is made against.
+        let offset = match set {
+            GradientSet::CubeCorners => PlaneOffset::Vertex,
+            GradientSet::Extended => self.params.plane_offset,
+        };
+        let (lo, hi) = super::subgrid_offsets(self.params.merge_subgrid);
+        let bounds = (cube.map(|c| c + lo), cube.map(|c| c + hi));
+        let planes = Planes::accumulate(&self.grid, samples, chosen, self.iso, x0, offset, bounds);
         Ok(self.solve(cube, x0, &planes))
     }
 
@@ -290,7 +303,7 @@ impl Positioner {
         let sv = eig.relative_singular_values();
         let k_svd = sv
             .iter()
-            .take_while(|&&s| s >= self.params.sv_threshold)
+            .take_while(|&&s| s * s >= self.params.sv_threshold)
             .count()
             .max(1);
         let coef = eig.coefficients(&planes.atb, k_svd);
@@ -372,6 +385,23 @@ fn crossing_fraction(sa: f32, sb: f32, iso: f32) -> f64 {
 
 /// The normal equations of the planes, relative to x0: AᵀA = Σ n nᵀ and
 /// Aᵀ(b − A x0) = Σ n (d − n·x0).
+/// False if gradient `g` is known (nonzero) and points more than 20° away from
+/// the unit normal `n`: then the grid edge between their vertices crosses into
+/// another smooth piece of the field and its interpolated crossing is not on
+/// n's plane. An unknown (zero) gradient, as RELIABLEGRAD leaves near features,
+/// does not refuse the edge.
+fn same_smooth_piece(n: [f64; 3], g: [f32; 3]) -> bool {
+    let g = g.map(|c| c as f64);
+    let m = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+    if !(m > 0.0 && m.is_finite()) {
+        return true;
+    }
+    (n[0] * g[0] + n[1] * g[1] + n[2] * g[2]) / m >= COS_20
+}
+
+/// cos 20°: the paper's agreement angle.
+const COS_20: f64 = 0.939_692_620_785_908_4;
+
 struct Planes {
     ata: [[f64; 3]; 3],
     atb: [f64; 3],
@@ -380,7 +410,20 @@ struct Planes {
 
 impl Planes {
     /// Sums the plane of every chosen gradient (paper Section 5).
-    fn accumulate(grid: &Grid, chosen: &[SelectedGradient], iso: f32, x0: [f64; 3]) -> Self {
+    ///
+    /// `bounds` (inclusive) is the subgrid the gradients were chosen from.
+    /// With [`PlaneOffset::Crossing`] the plane with normal g_v passes through
+    /// the mean of the isovalue crossings on v's bipolar grid edges instead of
+    /// the paper's linear extrapolation from v (see [`PlaneOffset`]).
+    fn accumulate<S: GridSamples + ?Sized>(
+        grid: &Grid,
+        samples: &S,
+        chosen: &[SelectedGradient],
+        iso: f32,
+        x0: [f64; 3],
+        plane_offset: PlaneOffset,
+        bounds: ([i64; 3], [i64; 3]),
+    ) -> Self {
         let mut p = Planes {
             ata: [[0.0; 3]; 3],
             atb: [0.0; 3],
@@ -395,8 +438,37 @@ impl Planes {
             let n = g.map(|c| c / mag);
             let pv = grid.world(sg.vertex.map(|c| c as f64));
             let rel = [0, 1, 2].map(|d| pv[d] - x0[d]);
-            let d = n[0] * rel[0] + n[1] * rel[1] + n[2] * rel[2]
+            let mut d = n[0] * rel[0] + n[1] * rel[1] + n[2] * rel[2]
                 - (sg.scalar as f64 - iso as f64) / mag;
+            if plane_offset == PlaneOffset::Crossing {
+                let above = sg.scalar >= iso;
+                let (mut sum, mut cnt) = (0.0, 0);
+                for ax in 0..3 {
+                    for step in [-1i64, 1] {
+                        let mut u = sg.vertex;
+                        u[ax] += step;
+                        // Only edges inside the subgrid: the data the gradient
+                        // selection read, and all a sliding window holds.
+                        if u[ax] < bounds.0[ax] || u[ax] > bounds.1[ax] {
+                            continue;
+                        }
+                        let (Some(su), Some(gu)) = (samples.scalar(u), samples.gradient(u)) else {
+                            continue;
+                        };
+                        if (su >= iso) == above || !same_smooth_piece(n, gu) {
+                            continue;
+                        }
+                        let t = (iso as f64 - sg.scalar as f64) / (su as f64 - sg.scalar as f64);
+                        let pu = grid.world(u.map(|c| c as f64));
+                        let x = [0, 1, 2].map(|k| pv[k] + t * (pu[k] - pv[k]) - x0[k]);
+                        sum += n[0] * x[0] + n[1] * x[1] + n[2] * x[2];
+                        cnt += 1;
+                    }
+                }
+                if cnt > 0 {
+                    d = sum / cnt as f64;
+                }
+            }
             for i in 0..3 {
                 for j in 0..3 {
                     p.ata[i][j] += n[i] * n[j];

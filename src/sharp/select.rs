@@ -12,8 +12,7 @@
 //! cube covers its 26 neighbours; a covered cube is never selected, and is merged
 //! into the first cube that covered it. A candidate is skipped when
 //! * its cube touches the grid boundary (the surface may be open there),
-//! * its point lies outside the 3×3×3 block of cubes around it (`max_linf`, it
-//!   would be merged with cubes it does not touch),
+//! * its point lies farther than `max_linf` from its cube centre,
 //! * its point lies inside a cube already covered by another selected cube,
 //! * selecting it would create a degenerate triangle with two already selected
 //!   vertices: when the three cubes' 3×3×3 blocks overlap pairwise their merged
@@ -78,7 +77,10 @@ impl SharpVertexTable {
 /// Tunables of the selection.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct SelectParams {
-    /// Largest τ-space L∞ distance of a selected point from its cube centre.
+    /// Largest τ-space L∞ distance of a selected point from its cube centre:
+    /// 2.5 = half a cube plus the positioning's `far_dist` of 2, so every point
+    /// the positioning keeps can be selected (a rounded CT corner's true point
+    /// lies outside the 3×3×3 block of the cubes that see it).
     pub max_linf: f32,
     /// A would-be triangle with an angle above this is degenerate.
     pub max_triangle_angle_deg: f32,
@@ -87,7 +89,7 @@ pub struct SelectParams {
 impl Default for SelectParams {
     fn default() -> Self {
         SelectParams {
-            max_linf: 1.5,
+            max_linf: 2.5,
             max_triangle_angle_deg: 140.0,
         }
     }
@@ -357,7 +359,7 @@ mod tests {
         let mut t = SharpVertexTable::new();
         t.push(cand(1, [0, 10, 10], true, 0.0));
         t.push(cand(2, [38, 10, 10], true, 0.0));
-        t.push(cand(3, [20, 20, 20], true, 1.6));
+        t.push(cand(3, [20, 20, 20], true, 2.6));
         let s = select(&t, DIMS, &SelectParams::default());
         assert!(s.selected.is_empty());
         assert_eq!((s.stats.boundary, s.stats.far), (2, 1));

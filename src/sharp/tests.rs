@@ -301,14 +301,14 @@ fn set_plane(s: &mut ArraySamples, v: [i64; 3], n: [f64; 3], d: f64) {
 
 #[test]
 fn far_edge_point_retries_with_one_singular_value() {
-    // Lower corners of c: plane x = 5.5. Upper corners: a plane at 30° to it
-    // through (7.5, 5.5, ·). Both cross the cube's neighbourhood, but they meet
-    // at y ≈ 8.96, far from the cube: k = 2 is far, k = 1 is not.
+    // Lower corners of c: plane x = 5.5. Upper corners: a plane at 45° to it
+    // through (9.5, 5.5, ·). They meet at y = 9.5, 4 voxels from the cube
+    // centre (beyond far_dist 2): k = 2 is far, k = 1 is not.
     let (grid, mut s) = hand_built();
     let n1 = [1.0, 0.0, 0.0];
-    let a = 30f64.to_radians();
+    let a = 45f64.to_radians();
     let n2 = [a.cos(), a.sin(), 0.0];
-    let d2 = dot(n2, [7.5, 5.5, 5.5]);
+    let d2 = dot(n2, [9.5, 5.5, 5.5]);
     for v in crate::dmc::CORNER_OFFSETS.map(|o| o.map(|c| 5 + c as i64)) {
         if v[2] == 5 {
             set_plane(&mut s, v, n1, 5.5);
