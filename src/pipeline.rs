@@ -29,6 +29,7 @@ use crate::sharp::select::{
 };
 use crate::sharp::{CubeVertex, GradientSet, GridSamples, PositionParams, Positioner};
 use crate::volume::{Grid, SliceSource, SliceWindow, VolumeWriter};
+use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::HashSet;
 use std::path::PathBuf;
@@ -596,6 +597,8 @@ struct Pass1<'a> {
     extractor: SlabExtractor,
     dmc: SlabDmc,
     positioners: Vec<Positioner>,
+    /// Worker pool of the positioning (None with one thread).
+    pool: Option<rayon::ThreadPool>,
     store: ChunkStore,
     table: SharpVertexTable,
     next_id: u64,
@@ -629,6 +632,20 @@ impl<'a> Pass1<'a> {
         };
         let threads = params.threads.max(1);
         let positioner = Positioner::new(grid, params.iso, params.position)?;
+        // Work units per slab: a few per thread so uneven rows balance.
+        let chunks = if threads > 1 { 4 * threads } else { 1 };
+        let pool = if threads > 1 {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| {
+                        Error::Other(format!("cannot start {threads} worker threads: {e}"))
+                    })?,
+            )
+        } else {
+            None
+        };
         let maps = (reach.hi - reach.lo + 2) as usize;
         Ok(Pass1 {
             grid,
@@ -645,7 +662,8 @@ impl<'a> Pass1<'a> {
             loaded: 0,
             extractor: SlabExtractor::new(grid.dims, params.iso)?,
             dmc: SlabDmc::default(),
-            positioners: vec![positioner; threads],
+            positioners: vec![positioner; chunks],
+            pool,
             store: ChunkStore::create(params.temp_dir.as_deref())?,
             table: SharpVertexTable::new(),
             next_id: 0,
@@ -656,7 +674,7 @@ impl<'a> Pass1<'a> {
             report: ExtractReport::default(),
             vertices: Vec::new(),
             quads: Vec::new(),
-            results: vec![Vec::new(); threads],
+            results: vec![Vec::new(); chunks],
         })
     }
 
@@ -942,19 +960,19 @@ impl<'a> Pass1<'a> {
             }
             return work(&mut self.positioners[0], cubes, &mut self.results[0]);
         }
+        // Chunks beyond the last one used must not hold a previous slab's results.
+        for r in self.results.iter_mut() {
+            r.clear();
+        }
         let results = &mut self.results;
         let positioners = &mut self.positioners;
-        std::thread::scope(|s| {
-            let handles: Vec<_> = cubes
-                .chunks(per)
-                .zip(results.iter_mut())
-                .zip(positioners.iter_mut())
-                .map(|((chunk, out), pos)| s.spawn(move || work(pos, chunk, out)))
-                .collect();
-            handles.into_iter().try_for_each(|h| {
-                h.join()
-                    .unwrap_or_else(|_| Err(Error::Other("a positioning thread panicked".into())))
-            })
+        let pool = self.pool.as_ref().expect("a pool when threads > 1");
+        pool.install(|| {
+            cubes
+                .par_chunks(per)
+                .zip(results.par_iter_mut())
+                .zip(positioners.par_iter_mut())
+                .try_for_each(|((chunk, out), pos)| work(pos, chunk, out))
         })
     }
 

@@ -404,3 +404,51 @@ fn extract_memory_is_flat_in_depth_on_stdin() {
     assert!(a < 300_000_000, "depth 1024: {a}");
     assert!((b as f64) < 1.1 * a as f64, "depth 2048 {b} vs 1024 {a}");
 }
+
+#[test]
+fn reused_gradients_give_the_same_mesh_bytes() {
+    // RELIABLEGRAD computed lazily inside extract equals the full field that
+    // `crease gradients` writes, so reusing the file changes nothing.
+    let dir = tempfile::tempdir().unwrap();
+    let (vol, truth) = synth(
+        dir.path(),
+        "g",
+        &[
+            "block",
+            "--dims",
+            "40,36,30",
+            "--rotate",
+            "10,50,20",
+            "--spacing",
+            "1,1,1.5",
+            "--noise",
+            "250",
+        ],
+    );
+    let grad = dir.path().join("g-grad.nhdr");
+    let out = run(&[
+        "gradients",
+        &vol,
+        "-o",
+        grad.to_str().unwrap(),
+        "--compress",
+        "--quiet",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let a = dir.path().join("a.ply");
+    let b = dir.path().join("b.ply");
+    assert!(extract(&vol, truth.isovalue, &a, &[]).status.success());
+    assert!(extract(
+        &vol,
+        truth.isovalue,
+        &b,
+        &["--gradients", grad.to_str().unwrap()]
+    )
+    .status
+    .success());
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+}

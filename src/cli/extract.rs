@@ -7,7 +7,7 @@ use crease::mesh::create_writer;
 use crease::output::AtomicFile;
 use crease::pipeline::{extract, ExtractParams, ExtractReport, Method};
 use crease::sharp::select::SelectParams;
-use crease::sharp::PositionParams;
+use crease::sharp::{PlaneOffset, PositionParams};
 use crease::volume::VolumeInfo;
 use crease::{Error, Result};
 use serde_json::json;
@@ -21,6 +21,15 @@ pub enum MethodArg {
     Mergesharp,
     /// Dual contouring from each cube's own corner gradients (baseline).
     Dc,
+}
+
+/// `--plane-offset` values.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum PlaneOffsetArg {
+    /// Through the interpolated isovalue crossings of the vertex's bipolar edges.
+    Crossing,
+    /// The paper's plane s_v + g·(x − v) = iso.
+    Vertex,
 }
 
 /// Options of `crease extract`.
@@ -52,6 +61,14 @@ pub struct ExtractArgs {
     /// Edge of MERGESHARP's extended neighbourhood subgrid, in vertices.
     #[arg(long, default_value_t = 8)]
     pub merge_subgrid: usize,
+    /// A vertex farther than this (voxels, L∞) outside its cube is recomputed with
+    /// fewer singular values, then falls back to the cube's edge-crossing centroid.
+    #[arg(long, default_value_t = 2.0)]
+    pub far_dist: f64,
+    /// Where a gradient's plane passes: through its vertex's edge crossings
+    /// (crossing), or the paper's extrapolation from the vertex (vertex).
+    #[arg(long, value_enum, default_value = "crossing")]
+    pub plane_offset: PlaneOffsetArg,
     #[command(flatten)]
     pub grad: GradArgs,
     /// Directory for the temporary chunk store [default: the system temp dir].
@@ -116,9 +133,17 @@ fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
         position: PositionParams {
             sv_threshold: args.sv_threshold,
             merge_subgrid: args.merge_subgrid,
+            far_dist: args.far_dist,
+            plane_offset: match args.plane_offset {
+                PlaneOffsetArg::Crossing => PlaneOffset::Crossing,
+                PlaneOffsetArg::Vertex => PlaneOffset::Vertex,
+            },
             ..PositionParams::default()
         },
-        select: SelectParams::default(),
+        select: SelectParams {
+            max_linf: (0.5 + args.far_dist) as f32,
+            ..SelectParams::default()
+        },
         merge: !args.no_merge,
         threads: args.progress.threads(),
         temp_dir: args.temp_dir.clone(),

@@ -67,6 +67,27 @@ pub struct SelectedGradient {
     pub scalar: f32,
     /// World-space gradient at the vertex (finite and nonzero).
     pub gradient: [f32; 3],
+    /// Mean world position of the isovalue crossings (linear interpolation) on
+    /// the vertex's bipolar grid edges inside the subgrid whose other end does
+    /// not have a known gradient more than 20° from this one; `None` if there is
+    /// no such edge (or for the `CubeCorners` set).
+    pub crossing: Option<[f64; 3]>,
+}
+
+/// cos 20°: the paper's agreement angle.
+const COS_20: f64 = 0.939_692_620_785_908_4;
+
+/// False if `gu` is a known (nonzero) gradient more than 20° from `g`: the grid
+/// edge between their vertices crosses into another smooth piece of the field,
+/// so its interpolated crossing is not on g's plane. An unknown (zero) gradient,
+/// as RELIABLEGRAD leaves near features, does not refuse the edge.
+fn same_smooth_piece(g: [f32; 3], gu: [f32; 3]) -> bool {
+    let dot = |a: [f32; 3], b: [f32; 3]| (0..3).map(|k| a[k] as f64 * b[k] as f64).sum::<f64>();
+    let (gg, uu) = (dot(g, g), dot(gu, gu));
+    if !(uu > 0.0 && uu.is_finite()) {
+        return true;
+    }
+    dot(g, gu) >= COS_20 * (gg * uu).sqrt()
 }
 
 /// What one selection saw, so tests and reports can tell which rule removed what.
@@ -210,6 +231,7 @@ impl GradientSelector {
             if usable(g) && s.is_finite() {
                 self.stats.candidates += 1;
                 self.selected.push(SelectedGradient {
+                    crossing: None,
                     vertex: v,
                     scalar: s,
                     gradient: g,
@@ -249,10 +271,12 @@ impl GradientSelector {
                     let (s, g) = (self.masks.scalars[at], self.masks.gradients[at]);
                     let v = [base[0] + x as i64, base[1] + y as i64, base[2] + z as i64];
                     if boxed.meets_plane(v, s, g, iso) {
+                        let crossing = self.crossing(grid, r, x, v, iso);
                         self.selected.push(SelectedGradient {
                             vertex: v,
                             scalar: s,
                             gradient: g,
+                            crossing,
                         });
                     } else {
                         stats.plane_misses += 1;
@@ -261,6 +285,52 @@ impl GradientSelector {
             }
         }
         self.stats = stats;
+    }
+
+    /// The mean isovalue crossing of the bipolar edges from subgrid vertex
+    /// (x, row r) = grid vertex `v` to its on-grid subgrid neighbours, skipping
+    /// edges into a different smooth piece (a known gradient > 20° away).
+    fn crossing(&self, grid: &Grid, r: usize, x: usize, v: [i64; 3], iso: f32) -> Option<[f64; 3]> {
+        let m = &*self.masks;
+        let at = r * MAX_MERGE_SUBGRID + x;
+        let (s, g) = (m.scalars[at], m.gradients[at]);
+        let above = !is_below(s, iso);
+        let pv = grid.world(v.map(|c| c as f64));
+        let mut sum = [0.0f64; 3];
+        let mut count = 0u32;
+        // (row, x) of the six neighbours, with the axis and step they lie along.
+        let steps: [(isize, isize, usize, i64); 6] = [
+            (0, -1, 0, -1),
+            (0, 1, 0, 1),
+            (-1, 0, 1, -1),
+            (1, 0, 1, 1),
+            (-(PAD_W as isize), 0, 2, -1),
+            (PAD_W as isize, 0, 2, 1),
+        ];
+        for (dr, dx, axis, step) in steps {
+            let (nr, nx) = (r as isize + dr, x as isize + dx);
+            if nx < 0 || nx as usize >= self.n {
+                continue;
+            }
+            let (nr, nx) = (nr as usize, nx as usize);
+            if m.on_grid[nr] & (1 << nx) == 0 {
+                continue;
+            }
+            let nat = nr * MAX_MERGE_SUBGRID + nx;
+            let (su, gu) = (m.scalars[nat], m.gradients[nat]);
+            if is_below(su, iso) != above || !same_smooth_piece(g, gu) {
+                continue;
+            }
+            let t = ((iso - s) as f64 / (su - s) as f64).clamp(0.0, 1.0);
+            let mut u = v;
+            u[axis] += step;
+            let pu = grid.world(u.map(|c| c as f64));
+            for k in 0..3 {
+                sum[k] += pv[k] + t * (pu[k] - pv[k]);
+            }
+            count += 1;
+        }
+        (count > 0).then(|| sum.map(|c| c / count as f64))
     }
 
     /// Reads the subgrid whose first vertex is `base` (one [`GridSamples::row`]

@@ -200,9 +200,7 @@ impl Positioner {
             GradientSet::CubeCorners => PlaneOffset::Vertex,
             GradientSet::Extended => self.params.plane_offset,
         };
-        let (lo, hi) = super::subgrid_offsets(self.params.merge_subgrid);
-        let bounds = (cube.map(|c| c + lo), cube.map(|c| c + hi));
-        let planes = Planes::accumulate(&self.grid, samples, chosen, self.iso, x0, offset, bounds);
+        let planes = Planes::accumulate(&self.grid, chosen, self.iso, x0, offset);
         Ok(self.solve(cube, x0, &planes))
     }
 
@@ -385,22 +383,6 @@ fn crossing_fraction(sa: f32, sb: f32, iso: f32) -> f64 {
 
 /// The normal equations of the planes, relative to x0: AᵀA = Σ n nᵀ and
 /// Aᵀ(b − A x0) = Σ n (d − n·x0).
-/// False if gradient `g` is known (nonzero) and points more than 20° away from
-/// the unit normal `n`: then the grid edge between their vertices crosses into
-/// another smooth piece of the field and its interpolated crossing is not on
-/// n's plane. An unknown (zero) gradient, as RELIABLEGRAD leaves near features,
-/// does not refuse the edge.
-fn same_smooth_piece(n: [f64; 3], g: [f32; 3]) -> bool {
-    let g = g.map(|c| c as f64);
-    let m = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-    if !(m > 0.0 && m.is_finite()) {
-        return true;
-    }
-    (n[0] * g[0] + n[1] * g[1] + n[2] * g[2]) / m >= COS_20
-}
-
-/// cos 20°: the paper's agreement angle.
-const COS_20: f64 = 0.939_692_620_785_908_4;
 
 struct Planes {
     ata: [[f64; 3]; 3],
@@ -411,18 +393,15 @@ struct Planes {
 impl Planes {
     /// Sums the plane of every chosen gradient (paper Section 5).
     ///
-    /// `bounds` (inclusive) is the subgrid the gradients were chosen from.
     /// With [`PlaneOffset::Crossing`] the plane with normal g_v passes through
     /// the mean of the isovalue crossings on v's bipolar grid edges instead of
     /// the paper's linear extrapolation from v (see [`PlaneOffset`]).
-    fn accumulate<S: GridSamples + ?Sized>(
+    fn accumulate(
         grid: &Grid,
-        samples: &S,
         chosen: &[SelectedGradient],
         iso: f32,
         x0: [f64; 3],
         plane_offset: PlaneOffset,
-        bounds: ([i64; 3], [i64; 3]),
     ) -> Self {
         let mut p = Planes {
             ata: [[0.0; 3]; 3],
@@ -441,32 +420,8 @@ impl Planes {
             let mut d = n[0] * rel[0] + n[1] * rel[1] + n[2] * rel[2]
                 - (sg.scalar as f64 - iso as f64) / mag;
             if plane_offset == PlaneOffset::Crossing {
-                let above = sg.scalar >= iso;
-                let (mut sum, mut cnt) = (0.0, 0);
-                for ax in 0..3 {
-                    for step in [-1i64, 1] {
-                        let mut u = sg.vertex;
-                        u[ax] += step;
-                        // Only edges inside the subgrid: the data the gradient
-                        // selection read, and all a sliding window holds.
-                        if u[ax] < bounds.0[ax] || u[ax] > bounds.1[ax] {
-                            continue;
-                        }
-                        let (Some(su), Some(gu)) = (samples.scalar(u), samples.gradient(u)) else {
-                            continue;
-                        };
-                        if (su >= iso) == above || !same_smooth_piece(n, gu) {
-                            continue;
-                        }
-                        let t = (iso as f64 - sg.scalar as f64) / (su as f64 - sg.scalar as f64);
-                        let pu = grid.world(u.map(|c| c as f64));
-                        let x = [0, 1, 2].map(|k| pv[k] + t * (pu[k] - pv[k]) - x0[k]);
-                        sum += n[0] * x[0] + n[1] * x[1] + n[2] * x[2];
-                        cnt += 1;
-                    }
-                }
-                if cnt > 0 {
-                    d = sum / cnt as f64;
+                if let Some(c) = sg.crossing {
+                    d = (0..3).map(|k| n[k] * (c[k] - x0[k])).sum();
                 }
             }
             for i in 0..3 {
