@@ -383,7 +383,6 @@ fn crossing_fraction(sa: f32, sb: f32, iso: f32) -> f64 {
 
 /// The normal equations of the planes, relative to x0: AᵀA = Σ n nᵀ and
 /// Aᵀ(b − A x0) = Σ n (d − n·x0).
-
 struct Planes {
     ata: [[f64; 3]; 3],
     atb: [f64; 3],
