@@ -452,3 +452,44 @@ fn reused_gradients_give_the_same_mesh_bytes() {
     .success());
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
 }
+
+#[test]
+fn iso_auto_uses_iso50_on_files_and_is_refused_on_stdin() {
+    let dir = tempfile::tempdir().unwrap();
+    let (vol, _) = synth(dir.path(), "a", &["box", "--dims", "24,24,24"]);
+    let mesh = dir.path().join("a.ply");
+    let report = dir.path().join("a.json");
+    let out = run(&[
+        "extract",
+        &vol,
+        "--iso",
+        "auto",
+        "-o",
+        mesh.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let iso = r["isovalue"].as_f64().unwrap();
+    assert!((iso - 15500.0).abs() < 200.0, "auto isovalue {iso}");
+    let out = run(&[
+        "extract",
+        "-",
+        "--dims",
+        "24,24,24",
+        "--dtype",
+        "u16",
+        "--iso",
+        "auto",
+        "-o",
+        mesh.to_str().unwrap(),
+    ]);
+    common::assert_clean_failure(&out, 2, &["--iso auto", "stdin"]);
+}

@@ -260,36 +260,59 @@ impl VolumeStats {
     }
 }
 
-/// The two most prominent peaks of a histogram, lower value first.
+/// The background and material peaks of a histogram, lower value first.
 ///
-/// The histogram is smoothed (Gaussian, σ = 2 bins) so noise does not make
-/// peaks; a peak's prominence is its height above the higher of the two lowest
-/// points separating it from any higher peak (or the histogram's end).
+/// Otsu's threshold splits the histogram into the two classes whose
+/// between-class variance is largest (air and material in a CT scan); each
+/// peak is the mode of the lightly smoothed histogram (Gaussian, σ = 1 bin) on
+/// its side. This is robust to the isolated spikes that exact, noise-free data
+/// put in the transition range, where the most prominent local maxima are not
+/// the two materials. `None` if one side is empty.
 pub fn two_peaks(hist: &[u64]) -> Option<(usize, usize)> {
     let n = hist.len();
     if n < 3 {
         return None;
     }
-    let s = smooth(hist, 2.0);
-    let mut peaks: Vec<(f64, usize)> = Vec::new();
-    for i in 0..n {
-        let left = if i == 0 { f64::NEG_INFINITY } else { s[i - 1] };
-        let right = if i + 1 == n {
-            f64::NEG_INFINITY
-        } else {
-            s[i + 1]
-        };
-        // Plateaus: the leftmost bin of a flat top counts.
-        if s[i] > left && s[i] >= right && s[i] > 0.0 {
-            peaks.push((prominence(&s, i), i));
-        }
-    }
-    peaks.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-    if peaks.len() < 2 || peaks[1].0 <= 0.0 {
+    let t = otsu_threshold(hist)?;
+    let s = smooth(hist, 1.0);
+    let mode = |range: std::ops::Range<usize>| {
+        range
+            .filter(|&i| hist[i] > 0)
+            .max_by(|&a, &b| s[a].total_cmp(&s[b]).then(b.cmp(&a)))
+    };
+    let lo = mode(0..t + 1)?;
+    let hi = mode(t + 1..n)?;
+    Some((lo, hi))
+}
+
+/// The last bin of the lower class of Otsu's method: the split maximising the
+/// between-class variance.
+fn otsu_threshold(hist: &[u64]) -> Option<usize> {
+    let total: f64 = hist.iter().map(|&c| c as f64).sum();
+    if total <= 0.0 {
         return None;
     }
-    let (a, b) = (peaks[0].1, peaks[1].1);
-    Some((a.min(b), a.max(b)))
+    let sum_all: f64 = hist
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| i as f64 * c as f64)
+        .sum();
+    let (mut w0, mut sum0) = (0.0, 0.0);
+    let mut best: Option<(f64, usize)> = None;
+    for (i, &c) in hist.iter().enumerate().take(hist.len() - 1) {
+        w0 += c as f64;
+        sum0 += i as f64 * c as f64;
+        let w1 = total - w0;
+        if w0 == 0.0 || w1 == 0.0 {
+            continue;
+        }
+        let d = sum0 / w0 - (sum_all - sum0) / w1;
+        let between = w0 * w1 * d * d;
+        if best.is_none_or(|(b, _)| between > b) {
+            best = Some((between, i));
+        }
+    }
+    best.map(|(_, i)| i)
 }
 
 fn smooth(hist: &[u64], sigma: f64) -> Vec<f64> {
@@ -310,25 +333,6 @@ fn smooth(hist: &[u64], sigma: f64) -> Vec<f64> {
             acc
         })
         .collect()
-}
-
-fn prominence(s: &[f64], i: usize) -> f64 {
-    let h = s[i];
-    let walk = |range: &mut dyn Iterator<Item = usize>| {
-        let mut low = h;
-        for j in range {
-            if s[j] > h {
-                return low;
-            }
-            low = low.min(s[j]);
-        }
-        // No higher point on this side: the peak stands above this whole side,
-        // down to the histogram's floor.
-        low.min(0.0)
-    };
-    let left = walk(&mut (0..i).rev());
-    let right = walk(&mut (i + 1..s.len()));
-    h - left.max(right)
 }
 
 /// Reads every slice of `src` and accumulates its statistics.
