@@ -45,6 +45,9 @@ pub enum Method {
     /// Dual contouring after Ju et al.: one vertex per active cube from the
     /// gradient planes of its own 8 corners; no selection, no merging.
     Dc,
+    /// Marching cubes: vertices on the grid edges (linear interpolation),
+    /// triangles fanned from the same DMC patch loops; no gradients at all.
+    Mc,
 }
 
 /// Everything `extract` needs to know besides the input.
@@ -597,6 +600,8 @@ struct Pass1<'a> {
     extractor: SlabExtractor,
     dmc: SlabDmc,
     positioners: Vec<Positioner>,
+    /// Marching cubes edge-id maps (x, y edges of two slices, z edges), lazily.
+    mc: Vec<Vec<u64>>,
     /// Worker pool of the positioning (None with one thread).
     pool: Option<rayon::ThreadPool>,
     store: ChunkStore,
@@ -663,6 +668,7 @@ impl<'a> Pass1<'a> {
             extractor: SlabExtractor::new(grid.dims, params.iso)?,
             dmc: SlabDmc::default(),
             positioners: vec![positioner; chunks],
+            mc: Vec::new(),
             pool,
             store: ChunkStore::create(params.temp_dir.as_deref())?,
             table: SharpVertexTable::new(),
@@ -806,6 +812,8 @@ impl<'a> Pass1<'a> {
                 any |= map.iter().any(|&r| r);
             }
         }
+        // Marching cubes needs no gradients.
+        let any = any && self.params.method != Method::Mc;
         let mask = &self.mask;
         let stats = &mut self.report.gradients;
         let scalars = &self.scalars;
@@ -837,6 +845,11 @@ impl<'a> Pass1<'a> {
     fn slab(&mut self, c: usize) -> Result<()> {
         let t0 = Instant::now();
         self.extractor.extract(&self.scalars, c, &mut self.dmc)?;
+        if self.params.method == Method::Mc {
+            self.mc_slab(c)?;
+            self.report.timings_s.positions += t0.elapsed().as_secs_f64();
+            return Ok(());
+        }
         self.position_cubes()?;
         let nx = self.grid.dims[0];
         // Vertex ids and records.
@@ -916,6 +929,89 @@ impl<'a> Pass1<'a> {
         self.update_near(c, &near_cells);
         self.report.timings_s.positions += t0.elapsed().as_secs_f64();
         Ok(())
+    }
+
+    /// Marching cubes on slab c: one vertex per bipolar grid edge at its linear
+    /// crossing, each DMC patch loop fanned into triangles. Edge ids live in
+    /// per-slice maps, so an edge shared with the slab below keeps its vertex.
+    fn mc_slab(&mut self, c: usize) -> Result<()> {
+        use crate::dmc::{CORNER_OFFSETS, EDGE_AXIS, EDGE_CORNERS};
+        let [nx, ny, _] = self.grid.dims;
+        let n = nx * ny;
+        if self.mc.is_empty() {
+            self.mc = vec![vec![u64::MAX; n]; 5];
+        }
+        // Maps: [x-edges, y-edges] of slice c, the same of slice c+1, z-edges c→c+1.
+        let (lo, hi) = if c.is_multiple_of(2) { (0, 2) } else { (2, 0) };
+        for m in [hi, hi + 1, 4] {
+            self.mc[m].fill(u64::MAX);
+        }
+        if c == 0 {
+            self.mc[lo].fill(u64::MAX);
+            self.mc[lo + 1].fill(u64::MAX);
+        }
+        self.vertices.clear();
+        self.quads.clear();
+        let iso = self.params.iso;
+        for cube in &self.dmc.cubes {
+            let patches = cube.case.patches();
+            for p in 0..cube.patches as usize {
+                let mut ids = [0u64; 12];
+                let lp = patches.patch_loop(p);
+                for (k, &e) in lp.iter().enumerate() {
+                    let [a, b] = EDGE_CORNERS[e as usize];
+                    let axis = EDGE_AXIS[e as usize] as usize;
+                    let o = CORNER_OFFSETS[a as usize].map(|v| v as usize);
+                    let v = [
+                        cube.cube[0] as usize + o[0],
+                        cube.cube[1] as usize + o[1],
+                        cube.cube[2] as usize + o[2],
+                    ];
+                    let map = match axis {
+                        2 => 4,
+                        _ => axis + if v[2] == c { lo } else { hi },
+                    };
+                    let cell = v[0] + nx * v[1];
+                    if self.mc[map][cell] == u64::MAX {
+                        let ob = CORNER_OFFSETS[b as usize].map(|v| v as usize);
+                        let w = [
+                            cube.cube[0] as usize + ob[0],
+                            cube.cube[1] as usize + ob[1],
+                            cube.cube[2] as usize + ob[2],
+                        ];
+                        let sv = self
+                            .scalars
+                            .get(v[2] as isize)
+                            .map_or(f32::NAN, |s| s[cell]);
+                        let sw = self
+                            .scalars
+                            .get(w[2] as isize)
+                            .map_or(f32::NAN, |s| s[w[0] + nx * w[1]]);
+                        let t = ((iso - sv) as f64 / (sw - sv) as f64).clamp(0.0, 1.0);
+                        let t = if t.is_finite() { t } else { 0.5 };
+                        let mut idx = [v[0] as f64, v[1] as f64, v[2] as f64];
+                        idx[axis] += t;
+                        let pw = self.grid.world(idx);
+                        self.mc[map][cell] = self.next_id;
+                        self.next_id += 1;
+                        self.vertices.push(VertexRecord {
+                            pos: [pw[0] as f32, pw[1] as f32, pw[2] as f32],
+                            class: 0,
+                        });
+                    }
+                    ids[k] = self.mc[map][cell];
+                }
+                for k in 1..lp.len() - 1 {
+                    self.quads.push(QuadRecord {
+                        v: [ids[0], ids[k], ids[k + 1], ids[k + 1]],
+                    });
+                }
+            }
+        }
+        self.report.mesh.active_cubes += self.dmc.cubes.len() as u64;
+        self.report.mesh.dmc_vertices += self.vertices.len() as u64;
+        self.report.mesh.quads += self.quads.len() as u64;
+        self.store.write_slab(c, &self.vertices, &self.quads)
     }
 
     /// Positions every active cube of the slab, split across threads by

@@ -493,3 +493,42 @@ fn iso_auto_uses_iso50_on_files_and_is_refused_on_stdin() {
     ]);
     common::assert_clean_failure(&out, 2, &["--iso auto", "stdin"]);
 }
+
+#[test]
+fn marching_cubes_baseline_puts_vertices_on_grid_edges_and_closes() {
+    let dir = tempfile::tempdir().unwrap();
+    let (vol, truth) = synth(
+        dir.path(),
+        "mc",
+        &[
+            "block",
+            "--dims",
+            "40,40,32",
+            "--spacing",
+            "1,1,1.5",
+            "--rotate",
+            "45,45,0",
+            "--noise",
+            "300",
+        ],
+    );
+    let mesh = dir.path().join("mc.ply");
+    assert!(extract(&vol, truth.isovalue, &mesh, &["--method", "mc"])
+        .status
+        .success());
+    let m = read_mesh(&mesh);
+    assert!(is_closed_and_oriented(&m));
+    let e = 3 * m.tris.len() / 2;
+    assert_eq!(m.verts.len() as i64 - e as i64 + m.tris.len() as i64, 2);
+    let spacing = [1.0f32, 1.0, 1.5];
+    for (p, class) in &m.verts {
+        assert_eq!(*class, 0);
+        let integral = (0..3)
+            .filter(|&d| {
+                let u = p[d] / spacing[d];
+                (u - u.round()).abs() < 1e-4
+            })
+            .count();
+        assert!(integral >= 2, "vertex {p:?} is not on a grid edge");
+    }
+}

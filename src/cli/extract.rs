@@ -21,6 +21,8 @@ pub enum MethodArg {
     Mergesharp,
     /// Dual contouring from each cube's own corner gradients (baseline).
     Dc,
+    /// Marching cubes: vertices on grid edges, no sharp features (baseline).
+    Mc,
 }
 
 /// `--plane-offset` values.
@@ -128,6 +130,7 @@ fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
         method: match args.method {
             MethodArg::Mergesharp => Method::Mergesharp,
             MethodArg::Dc => Method::Dc,
+            MethodArg::Mc => Method::Mc,
         },
         grad: args.grad.params()?,
         position: PositionParams {
