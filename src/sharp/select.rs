@@ -13,7 +13,10 @@
 //! into the first cube that covered it. A candidate is skipped when
 //! * its cube touches the grid boundary (the surface may be open there),
 //! * its point lies farther than `max_linf` from its cube centre,
-//! * its point lies inside a cube already covered by another selected cube,
+//! * its point lies inside a cube already covered by another selected cube —
+//!   then the candidate's cube joins that vertex's cover (if it is within two
+//!   cubes and one slab of it), so no smooth vertex is left on the feature
+//!   between two selected ones,
 //! * selecting it would create a degenerate triangle with two already selected
 //!   vertices: when the three cubes' 3×3×3 blocks overlap pairwise their merged
 //!   vertices become a triangle of the mesh, and if that triangle has an angle
@@ -110,6 +113,8 @@ pub struct SelectStats {
     pub far: u64,
     /// Skipped: point inside another selected cube's cover.
     pub covered_point: u64,
+    /// Of those, cubes that joined that cover (merged into its vertex).
+    pub joined: u64,
     /// Skipped: would make a degenerate triangle.
     pub degenerate: u64,
 }
@@ -169,6 +174,8 @@ pub fn select(table: &SharpVertexTable, dims: [usize; 3], params: &SelectParams)
     let mut sel = Selection::default();
     // Selected cubes by coarse bucket (cube / 4) for the neighbourhood search.
     let mut buckets: HashMap<[u32; 3], Vec<usize>> = HashMap::new();
+    // Selected vertex id → its index in `selected`.
+    let mut index_of: HashMap<u64, usize> = HashMap::new();
     for c in order {
         sel.stats.candidates += 1;
         let key = cube_key(c.cube, dims);
@@ -186,7 +193,20 @@ pub fn select(table: &SharpVertexTable, dims: [usize; 3], params: &SelectParams)
             continue;
         }
         let home = point_cube(c.unit_pos, dims);
-        if home.is_some_and(|h| h != c.cube && sel.cover.contains_key(&cube_key(h, dims))) {
+        if let Some(&target) = home
+            .filter(|&h| h != c.cube)
+            .and_then(|h| sel.cover.get(&cube_key(h, dims)))
+        {
+            // Its point already belongs to a selected vertex: the cube joins that
+            // vertex's cover, so its own vertex does not sit on the feature as a
+            // smooth vertex between two selected ones.
+            // Only cubes the final pass can merge: within two cubes of the
+            // target and one slab (its window holds slabs z−2 ..= z+2).
+            let s = &sel.selected[index_of[&target]];
+            if linf_cubes(s.cube, c.cube) <= 2 && s.cube[2].abs_diff(c.cube[2]) <= 1 {
+                sel.cover.insert(key, target);
+                sel.stats.joined += 1;
+            }
             sel.stats.covered_point += 1;
             continue;
         }
@@ -196,6 +216,7 @@ pub fn select(table: &SharpVertexTable, dims: [usize; 3], params: &SelectParams)
             continue;
         }
         let idx = sel.selected.len();
+        index_of.insert(c.vertex, idx);
         sel.selected.push(*c);
         buckets.entry(bucket_of(c.cube)).or_default().push(idx);
         cover_neighbours(&mut sel.cover, c, dims);
