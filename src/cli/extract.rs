@@ -4,10 +4,16 @@ use super::{GradArgs, InputArgs, ProgressArgs};
 use clap::{Args, ValueEnum};
 use crease::grad::GradientMode;
 use crease::mesh::create_writer;
+use crease::mesh::sharp_edges::{
+    check_edges_path, compare_with_truth, write_edges, SharpEdgeFinder, SharpEdgeParams,
+    SharpGraph, TeeSink, TruthComparison, DEFAULT_SHARP_ANGLE_DEG,
+};
+use crease::mesh::MeshSink;
 use crease::output::AtomicFile;
 use crease::pipeline::{extract, ExtractParams, ExtractReport, Method};
 use crease::sharp::select::SelectParams;
 use crease::sharp::{PlaneOffset, PositionParams};
+use crease::synth::GroundTruth;
 use crease::volume::VolumeInfo;
 use crease::{Error, Result};
 use serde_json::json;
@@ -48,6 +54,19 @@ pub struct ExtractArgs {
     /// Write the run's report (architecture §3) as JSON.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Write the sharp-edge graph (SELECTIVEFINDSHARP): .ply, .obj, .vtk, .vtp or .line.
+    #[arg(long)]
+    pub edges: Option<PathBuf>,
+    /// Mesh edges with a dihedral angle below this (degrees; 180 = flat) are sharp.
+    #[arg(long, default_value_t = DEFAULT_SHARP_ANGLE_DEG)]
+    pub sharp_angle: f64,
+    /// FINDSHARP: sharp edges need not join two vertices MERGESHARP classed sharp.
+    #[arg(long)]
+    pub no_selective: bool,
+    /// Ground truth from `crease synth --truth`: degree error, corner distances and
+    /// covered sharp-edge length go into the report's sharp_graph.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
     /// Reuse gradients from `crease gradients` (or the authors' *.grad.nrrd files).
     #[arg(long)]
     pub gradients: Option<String>,
@@ -83,6 +102,8 @@ pub struct ExtractArgs {
 /// Runs `crease extract`.
 pub fn run(args: ExtractArgs) -> Result<()> {
     let params = build_params(&args)?;
+    let edge_params = edge_params(&args)?;
+    let truth = args.truth.as_ref().map(GroundTruth::read).transpose()?;
     let mut src = args.input.open()?;
     let info = src.info().clone();
     let mut grad_src = match &args.gradients {
@@ -90,14 +111,31 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         None => None,
     };
     let mut sink = create_writer(&args.output)?;
+    let mut finder = edge_params.map(SharpEdgeFinder::new).transpose()?;
+    let mut tee;
+    let out: &mut dyn MeshSink = match finder.as_mut() {
+        Some(f) => {
+            tee = TeeSink::new(sink.as_mut(), f);
+            &mut tee
+        }
+        None => sink.as_mut(),
+    };
     let report = extract(
         src.as_mut(),
         grad_src
             .as_deref_mut()
             .map(|g| g as &mut dyn crease::volume::SliceSource),
         &params,
-        sink.as_mut(),
+        out,
     )?;
+    let graph = finder.as_mut().and_then(SharpEdgeFinder::take_graph);
+    if let (Some(path), Some(g)) = (&args.edges, &graph) {
+        write_edges(path, g)?;
+    }
+    let comparison = match (&truth, &graph) {
+        (Some(t), Some(g)) => Some(compare_with_truth(g, t)?),
+        _ => None,
+    };
     let quiet = args.progress.quiet;
     if report.mesh.triangles == 0 && !quiet {
         eprintln!(
@@ -108,12 +146,33 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         );
     }
     if let Some(path) = &args.report {
-        write_report(path, &info, &params, &args, &report)?;
+        let sharp = graph.as_ref().map(|g| (g, comparison.as_ref()));
+        write_report(path, &info, &params, &args, &report, sharp)?;
     }
     if !quiet {
         print_summary(&args, &report);
+        if let Some(g) = &graph {
+            print_graph_summary(&args, g, comparison.as_ref());
+        }
     }
     Ok(())
+}
+
+/// FINDSHARP's parameters, checked before the long run; `None` when nothing
+/// asks for the sharp graph (no `--edges`, `--truth` or `--report`).
+fn edge_params(args: &ExtractArgs) -> Result<Option<SharpEdgeParams>> {
+    if let Some(path) = &args.edges {
+        check_edges_path(path)?;
+    }
+    let p = SharpEdgeParams {
+        sharp_angle_deg: args.sharp_angle,
+        selective: !args.no_selective,
+        temp_dir: args.temp_dir.clone(),
+        ..SharpEdgeParams::default()
+    };
+    p.validate()?;
+    let wanted = args.edges.is_some() || args.truth.is_some() || args.report.is_some();
+    Ok(wanted.then_some(p))
 }
 
 fn range_text(r: &ExtractReport) -> String {
@@ -188,8 +247,13 @@ fn write_report(
     params: &ExtractParams,
     args: &ExtractArgs,
     r: &ExtractReport,
+    sharp: Option<(&SharpGraph, Option<&TruthComparison>)>,
 ) -> Result<()> {
     let g = &info.grid;
+    let mut mesh = serde_json::to_value(r.mesh).map_err(|e| Error::Other(e.to_string()))?;
+    if let Some((graph, _)) = sharp {
+        mesh["non_manifold_edges"] = graph.mesh.non_manifold_edges.into();
+    }
     let value = json!({
         "input": {"path": info.path, "dims": g.dims, "spacing": g.spacing, "origin": g.origin,
                   "dtype": info.dtype.name(), "format": info.format},
@@ -210,7 +274,8 @@ fn write_report(
             "threads": params.threads,
         },
         "gradients": r.gradients,
-        "mesh": r.mesh,
+        "mesh": mesh,
+        "sharp_graph": sharp.map(|(graph, truth)| graph.report_json(truth)),
         "selection": r.selection,
         "nan_voxels": r.nan_voxels,
         "data_range": [r.data_min, r.data_max],
@@ -238,5 +303,26 @@ fn print_summary(args: &ExtractArgs, r: &ExtractReport) {
         args.output.display(),
         r.timings_s.total,
         crease::sysinfo::peak_rss_bytes() / 1_000_000
+    );
+}
+
+fn print_graph_summary(args: &ExtractArgs, g: &SharpGraph, truth: Option<&TruthComparison>) {
+    let d = g.degrees();
+    let error = truth.map_or(String::new(), |t| {
+        format!("; degree error {} against the truth", t.degree_error)
+    });
+    let to = args
+        .edges
+        .as_ref()
+        .map_or(String::new(), |p| format!(" -> {}", p.display()));
+    eprintln!(
+        "crease: {} sharp edges ({}, dihedral < {}°): degree 1: {}, 2: {}, 3: {}, >3: {}{error}{to}",
+        g.edges.len(),
+        if g.selective { "selective" } else { "all" },
+        g.sharp_angle_deg,
+        d.deg1,
+        d.deg2,
+        d.deg3,
+        d.gt3
     );
 }

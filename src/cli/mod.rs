@@ -1,7 +1,9 @@
 //! Command-line definitions (clap derive) and dispatch. Each subcommand lives in
 //! its own file and only parses, wires library calls and prints.
 
+mod compare;
 mod demo;
+mod edges;
 mod extract;
 mod gradients;
 mod info;
@@ -30,8 +32,12 @@ pub enum Command {
     Gradients(gradients::GradientsArgs),
     /// Extract an isosurface mesh whose sharp edges and corners are mesh edges and vertices.
     Extract(extract::ExtractArgs),
+    /// Find the sharp mesh edges of a PLY mesh (SELECTIVEFINDSHARP) and count their degrees.
+    Edges(edges::EdgesArgs),
     /// Run the whole job on a built-in sample (a rotated stepped block).
     Demo(demo::DemoArgs),
+    /// The paper's Table 5 on one input: central/reliable gradients × dc/mergesharp, plus mc.
+    Compare(compare::CompareArgs),
 }
 
 /// Runs the parsed command line.
@@ -41,7 +47,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Info(a) => info::run(a),
         Command::Gradients(a) => gradients::run(a),
         Command::Extract(a) => extract::run(a),
+        Command::Edges(a) => edges::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Compare(a) => compare::run(a),
     }
 }
 

@@ -28,6 +28,7 @@ pub mod off;
 pub mod ply;
 pub mod reader;
 mod scratch;
+pub mod sharp_edges;
 
 pub use chunk::{ChunkStore, Slab};
 pub use finalize::{finalize, triangulate_quad, FinalStats, QuadSplit};

@@ -1,0 +1,697 @@
+//! FINDSHARP and SELECTIVEFINDSHARP (paper Section 7) and the degree counts of
+//! the sharp-edge graph (paper Section 9, architecture §5), streaming over meshes
+//! far larger than memory.
+//!
+//! In: a triangle mesh as a stream — every vertex (position, MERGESHARP class),
+//! then every triangle — either as a [`MeshSink`] (so `crease extract` tees its
+//! output into it without reading the file back, see [`TeeSink`]) or from a
+//! [`PlyReader`] ([`find_sharp_edges_in_ply`], for `crease edges`).
+//! Out: a [`SharpGraph`] — the sharp mesh edges over the vertices they use,
+//! re-indexed — with its [`DegreeCounts`] and mesh-wide [`MeshEdgeStats`]
+//! (boundary and non-manifold edges); [`write_edges`] writes it as `.ply`,
+//! `.obj`, `.vtk`, `.vtp` or the geomview `.line` of the authors' tools, and
+//! [`compare_with_truth`] measures it against a `crease synth` ground truth.
+//!
+//! **Dihedral angle on the mesh** (paper Section 2: the angle ∠(η₁, −η₂) between
+//! one patch's normal and the other's reversed): for a mesh edge shared by two
+//! triangles with oriented unit normals n₁, n₂ it is 180° − ∠(n₁, n₂), so two
+//! coplanar triangles give 180° and the faces of a cube meet at 90°. An edge is
+//! sharp if that angle is below the threshold (140° by default, the paper's).
+//! Edges of one face (boundary) or of more than two (non-manifold) are never
+//! sharp; nor are edges next to a zero-area triangle, whose normal is undefined.
+//! Where the two faces are oriented inconsistently (both run the edge the same
+//! way, as in a mesh written by a careless program) the second normal is
+//! reversed first, as the authors' `findsharp` does implicitly; such edges are
+//! counted. SELECTIVEFINDSHARP additionally requires both endpoints to have
+//! MERGESHARP class ≥ 1 (the PLY `sharp` property: on a sharp edge or corner).
+//!
+//! **Memory.** Vertex positions and classes are held in RAM (13 bytes per
+//! vertex) when that fits half the budget, else in a memory-mapped temporary
+//! file (see `vertices.rs`). The edge table — three half-edges per triangle,
+//! keyed by vertex pair — is hash-partitioned into zstd-compressed spill blocks
+//! so that one partition fits the budget, and each partition is then sorted
+//! and grouped in RAM (see `table.rs`). In SELECTIVEFINDSHARP only half-edges
+//! between two sharp vertices carry their normal (8 instead of 20 bytes on disk
+//! for the rest). The sharp edges themselves are kept in RAM (8 bytes each,
+//! plus 17 bytes per graph vertex): a small fraction of the mesh normally, but
+//! FINDSHARP on a noisy mesh may keep most of its edges.
+
+mod table;
+mod truth;
+mod vertices;
+mod write;
+
+pub use truth::{compare_with_truth, CornerMatch, TruthComparison, COVER_RADIUS_VOXELS};
+pub use write::{check_edges_path, write_edges, EdgeFormat, EDGE_EXTENSIONS};
+
+use super::{MeshSink, PlyReader, MAX_VERTICES};
+use crate::error::{Error, Result};
+use crate::synth::ExpectedDegree;
+use serde::{Deserialize, Serialize};
+use std::io::BufRead;
+use std::path::PathBuf;
+use table::{HalfEdge, HalfEdgeTable, FLAG_FORWARD, FLAG_NORMAL};
+use vertices::{VertexStore, RAM_BYTES_PER_VERTEX};
+
+/// The paper's threshold: mesh edges with a dihedral angle below 140° are sharp.
+pub const DEFAULT_SHARP_ANGLE_DEG: f64 = 140.0;
+/// Default memory budget of the vertex store and edge table together (256 MiB).
+pub const DEFAULT_MEMORY_BUDGET: u64 = 256 << 20;
+/// A triangle whose sine of the angle at its first vertex is below this has no
+/// usable normal (zero area up to `f32` rounding).
+const DEGENERATE_SINE: f64 = 1e-7;
+
+/// How sharp edges are found.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SharpEdgeParams {
+    /// Mesh edges with a dihedral angle below this (degrees) are sharp.
+    pub sharp_angle_deg: f64,
+    /// SELECTIVEFINDSHARP: both endpoints must be MERGESHARP-sharp (class ≥ 1).
+    pub selective: bool,
+    /// Bytes of memory for vertices and the edge table (the spill files are
+    /// sized from it).
+    pub memory_budget: u64,
+    /// Where the spill files go (the system temporary directory when `None`).
+    #[serde(skip)]
+    pub temp_dir: Option<PathBuf>,
+}
+
+impl Default for SharpEdgeParams {
+    fn default() -> Self {
+        SharpEdgeParams {
+            sharp_angle_deg: DEFAULT_SHARP_ANGLE_DEG,
+            selective: true,
+            memory_budget: DEFAULT_MEMORY_BUDGET,
+            temp_dir: None,
+        }
+    }
+}
+
+impl SharpEdgeParams {
+    /// Checks the angle lies in (0°, 180°] (a usage error otherwise).
+    pub fn validate(&self) -> Result<()> {
+        let a = self.sharp_angle_deg;
+        if !(a.is_finite() && a > 0.0 && a <= 180.0) {
+            return Err(Error::Usage(format!(
+                "--sharp-angle must be a dihedral angle in degrees above 0 and at most 180 \
+                 (180 = flat, 90 = a right-angle edge), got {a}"
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Mesh-wide edge counts FINDSHARP measures on the way (architecture §3, §5).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MeshEdgeStats {
+    /// Vertices of the mesh.
+    pub vertices: u64,
+    /// Triangles of the mesh (including degenerate ones).
+    pub triangles: u64,
+    /// Distinct mesh edges.
+    pub edges: u64,
+    /// Edges of exactly one triangle.
+    pub boundary_edges: u64,
+    /// Edges of more than two triangles.
+    pub non_manifold_edges: u64,
+    /// Two-triangle edges whose triangles run it the same way (orientation flips).
+    pub inconsistent_edges: u64,
+    /// Triangles with a repeated vertex or zero area (no normal).
+    pub degenerate_triangles: u64,
+    /// Partitions of the edge table (1 = it fitted the budget at once).
+    pub partitions: u64,
+    /// Oversized partitions split again.
+    pub partition_splits: u64,
+    /// Compressed bytes the edge table spilled to disk.
+    pub spilled_bytes: u64,
+    /// True if the vertex positions were held in RAM (else memory-mapped).
+    pub vertices_in_ram: bool,
+}
+
+/// Degree counts of a sharp-edge graph (paper Section 9, Tables 4 and 5).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DegreeCounts {
+    /// Vertices with one sharp edge (a perfect reconstruction of a closed solid has none).
+    #[serde(rename = "1")]
+    pub deg1: u64,
+    /// Vertices with two (the inside of sharp curves).
+    #[serde(rename = "2")]
+    pub deg2: u64,
+    /// Vertices with three (corners where three sharp edges meet).
+    #[serde(rename = "3")]
+    pub deg3: u64,
+    /// Vertices with more than three.
+    #[serde(rename = "gt3")]
+    pub gt3: u64,
+}
+
+impl DegreeCounts {
+    /// Counts the degrees of a list of vertex degrees (0 is not counted).
+    pub fn from_degrees(degrees: &[u32]) -> Self {
+        let mut c = DegreeCounts::default();
+        for &d in degrees {
+            match d {
+                0 => {}
+                1 => c.deg1 += 1,
+                2 => c.deg2 += 1,
+                3 => c.deg3 += 1,
+                _ => c.gt3 += 1,
+            }
+        }
+        c
+    }
+
+    /// The degree error of architecture §5: deg1 + |deg3 − true3| + |deg>3 − true>3|.
+    pub fn degree_error(&self, expected: &ExpectedDegree) -> u64 {
+        self.deg1
+            + self.deg3.abs_diff(expected.deg3 as u64)
+            + self.gt3.abs_diff(expected.gt3 as u64)
+    }
+}
+
+/// The sharp-edge graph: the sharp mesh edges over the vertices they use.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SharpGraph {
+    /// The dihedral-angle threshold used (degrees).
+    pub sharp_angle_deg: f64,
+    /// True for SELECTIVEFINDSHARP.
+    pub selective: bool,
+    /// Positions of the graph's vertices (world units).
+    pub positions: Vec<[f32; 3]>,
+    /// Their MERGESHARP classes (the PLY `sharp` values; 0 without flags).
+    pub classes: Vec<u8>,
+    /// Their ids in the mesh, increasing.
+    pub source_ids: Vec<u32>,
+    /// Sharp edges as pairs of graph vertex indices, lower first, sorted.
+    pub edges: Vec<[u32; 2]>,
+    /// Mesh-wide counts.
+    pub mesh: MeshEdgeStats,
+}
+
+impl SharpGraph {
+    /// Number of sharp edges at each graph vertex.
+    pub fn vertex_degrees(&self) -> Vec<u32> {
+        let mut d = vec![0u32; self.positions.len()];
+        for e in &self.edges {
+            for &v in e {
+                if let Some(x) = d.get_mut(v as usize) {
+                    *x += 1;
+                }
+            }
+        }
+        d
+    }
+
+    /// The degree counts (vertices of degree 1, 2, 3, > 3).
+    pub fn degrees(&self) -> DegreeCounts {
+        DegreeCounts::from_degrees(&self.vertex_degrees())
+    }
+
+    /// The report's `sharp_graph` object (architecture §3), with the truth
+    /// comparison when there is one.
+    pub fn report_json(&self, truth: Option<&TruthComparison>) -> serde_json::Value {
+        let mut v = serde_json::json!({
+            "sharp_angle_deg": self.sharp_angle_deg,
+            "selective": self.selective,
+            "edges": self.edges.len(),
+            "vertices": self.positions.len(),
+            "degree": self.degrees(),
+            "mesh_edges": self.mesh,
+        });
+        if let Some(t) = truth {
+            v["degree_error"] = t.degree_error.into();
+            v["truth"] = serde_json::to_value(t).unwrap_or_default();
+        }
+        v
+    }
+}
+
+/// FINDSHARP / SELECTIVEFINDSHARP over a vertex-then-triangle stream.
+///
+/// Use it as a [`MeshSink`] (exact counts in `begin`, the graph is built by
+/// `finish` and taken with [`take_graph`](Self::take_graph)), or drive it
+/// directly with [`start`](Self::start), [`add_vertex`](Self::add_vertex),
+/// [`add_triangle`](Self::add_triangle) and [`finish_graph`](Self::finish_graph)
+/// when the triangle count is only estimated.
+pub struct SharpEdgeFinder {
+    params: SharpEdgeParams,
+    vertices: Option<VertexStore>,
+    table: Option<HalfEdgeTable>,
+    n_vertices: u64,
+    announced_triangles: Option<u64>,
+    stats: MeshEdgeStats,
+    graph: Option<SharpGraph>,
+    finished: bool,
+}
+
+impl SharpEdgeFinder {
+    /// A finder with validated `params`.
+    pub fn new(params: SharpEdgeParams) -> Result<Self> {
+        params.validate()?;
+        Ok(SharpEdgeFinder {
+            params,
+            vertices: None,
+            table: None,
+            n_vertices: 0,
+            announced_triangles: None,
+            stats: MeshEdgeStats::default(),
+            graph: None,
+            finished: false,
+        })
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &SharpEdgeParams {
+        &self.params
+    }
+
+    /// Starts a mesh of exactly `n_vertices` vertices and about
+    /// `expected_triangles` triangles (sizes the vertex store and the partitions).
+    pub fn start(&mut self, n_vertices: u64, expected_triangles: u64) -> Result<()> {
+        if self.vertices.is_some() || self.finished {
+            return Err(Error::Other("FINDSHARP: mesh started twice".into()));
+        }
+        if n_vertices > MAX_VERTICES {
+            return Err(super::too_many_vertices(n_vertices));
+        }
+        let budget = self.params.memory_budget;
+        let store = VertexStore::new(n_vertices, budget / 2, self.params.temp_dir.as_deref())?;
+        let table_budget = if store.in_ram() {
+            budget - n_vertices * RAM_BYTES_PER_VERTEX
+        } else {
+            budget
+        };
+        self.stats.vertices_in_ram = store.in_ram();
+        self.table = Some(HalfEdgeTable::new(
+            expected_triangles.saturating_mul(3),
+            table_budget,
+            self.params.temp_dir.as_deref(),
+        ));
+        self.vertices = Some(store);
+        self.n_vertices = n_vertices;
+        Ok(())
+    }
+
+    /// Adds the next vertex (ids 0, 1, 2, ... in call order).
+    pub fn add_vertex(&mut self, pos: [f32; 3], class: u8) -> Result<()> {
+        let n = self.n_vertices;
+        let store = self.vertices.as_mut().ok_or_else(not_started)?;
+        if store.len() >= n {
+            return Err(Error::Other(format!(
+                "FINDSHARP: more than the announced {n} vertices"
+            )));
+        }
+        store.push(pos, class)
+    }
+
+    /// Adds the next triangle (vertex ids of the mesh).
+    pub fn add_triangle(&mut self, t: [u32; 3]) -> Result<()> {
+        let store = self.vertices.as_mut().ok_or_else(not_started)?;
+        store.seal()?;
+        let table = self.table.as_mut().ok_or_else(not_started)?;
+        let index = self.stats.triangles;
+        self.stats.triangles += 1;
+        let mut corner = [([0f32; 3], 0u8); 3];
+        for (c, &i) in corner.iter_mut().zip(&t) {
+            *c = store.get(i).ok_or_else(|| {
+                Error::Other(format!(
+                    "FINDSHARP: triangle {index} refers to vertex {i}, but the mesh has {} vertices",
+                    store.len()
+                ))
+            })?;
+        }
+        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+            self.stats.degenerate_triangles += 1;
+            return Ok(());
+        }
+        let normal = face_normal([corner[0].0, corner[1].0, corner[2].0]);
+        if normal.is_none() {
+            self.stats.degenerate_triangles += 1;
+        }
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            let sharp_ends = corner[k].1 >= 1 && corner[(k + 1) % 3].1 >= 1;
+            let candidate = normal.is_some() && (!self.params.selective || sharp_ends);
+            let (lo, hi) = (a.min(b), a.max(b));
+            let mut flags = if a < b { FLAG_FORWARD } else { 0 };
+            if candidate {
+                flags |= FLAG_NORMAL;
+            }
+            table.push(HalfEdge {
+                key: (u64::from(lo) << 32) | u64::from(hi),
+                normal: normal.unwrap_or([0.0; 3]),
+                flags,
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Ends the mesh: groups the edge table, keeps the sharp edges and builds
+    /// the graph. Can be called once.
+    pub fn finish_graph(&mut self) -> Result<SharpGraph> {
+        if self.finished {
+            return Err(Error::Other("FINDSHARP: mesh finished twice".into()));
+        }
+        let mut store = self.vertices.take().ok_or_else(not_started)?;
+        let table = self.table.take().ok_or_else(not_started)?;
+        self.finished = true;
+        store.seal()?;
+        if store.len() != self.n_vertices {
+            return Err(Error::Other(format!(
+                "FINDSHARP: {} of the announced {} vertices arrived",
+                store.len(),
+                self.n_vertices
+            )));
+        }
+        self.stats.vertices = store.len();
+        let limit = self.params.sharp_angle_deg;
+        let mut sharp = Vec::new();
+        let stats = &mut self.stats;
+        let t = table.process(&mut |g| classify_edge(g, limit, stats, &mut sharp))?;
+        self.stats.partitions = t.partitions;
+        self.stats.partition_splits = t.splits;
+        self.stats.spilled_bytes = t.spilled_bytes;
+        sharp.sort_unstable();
+        build_graph(&store, sharp, &self.params, self.stats)
+    }
+
+    /// The graph built by [`MeshSink::finish`], once.
+    pub fn take_graph(&mut self) -> Option<SharpGraph> {
+        self.graph.take()
+    }
+}
+
+fn not_started() -> Error {
+    Error::Other("FINDSHARP: vertices or triangles before the mesh was started".into())
+}
+
+impl MeshSink for SharpEdgeFinder {
+    fn begin(&mut self, n_vertices: u64, n_triangles: u64) -> Result<()> {
+        self.start(n_vertices, n_triangles)?;
+        self.announced_triangles = Some(n_triangles);
+        Ok(())
+    }
+
+    fn vertex(&mut self, pos: [f32; 3], class: u8) -> Result<()> {
+        self.add_vertex(pos, class)
+    }
+
+    fn triangle(&mut self, t: [u32; 3]) -> Result<()> {
+        if Some(self.stats.triangles) >= self.announced_triangles {
+            return Err(Error::Other(
+                "FINDSHARP: more triangles than announced".into(),
+            ));
+        }
+        self.add_triangle(t)
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        if let Some(n) = self.announced_triangles {
+            if self.stats.triangles != n {
+                return Err(Error::Other(format!(
+                    "FINDSHARP: {} of the announced {n} triangles arrived",
+                    self.stats.triangles
+                )));
+            }
+        }
+        self.graph = Some(self.finish_graph()?);
+        Ok(())
+    }
+}
+
+/// FINDSHARP / SELECTIVEFINDSHARP on a PLY file read as a stream (`crease
+/// edges`). `params.selective` is used as given: without a `sharp` property all
+/// classes read as 0, so the caller should choose FINDSHARP then.
+pub fn find_sharp_edges_in_ply<R: BufRead>(
+    reader: &mut PlyReader<R>,
+    params: &SharpEdgeParams,
+) -> Result<SharpGraph> {
+    let mut f = SharpEdgeFinder::new(params.clone())?;
+    f.start(reader.n_vertices(), reader.n_faces())?;
+    while let Some(v) = reader.next_vertex()? {
+        f.add_vertex(v.pos, v.sharp)?;
+    }
+    while let Some(t) = reader.next_triangle()? {
+        f.add_triangle(t)?;
+    }
+    f.finish_graph()
+}
+
+/// Passes a mesh to two sinks: the real writer, and FINDSHARP.
+pub struct TeeSink<'a> {
+    mesh: &'a mut dyn MeshSink,
+    edges: &'a mut SharpEdgeFinder,
+}
+
+impl<'a> TeeSink<'a> {
+    /// Tees into `mesh` (committed first on finish) and `edges`.
+    pub fn new(mesh: &'a mut dyn MeshSink, edges: &'a mut SharpEdgeFinder) -> Self {
+        TeeSink { mesh, edges }
+    }
+}
+
+impl MeshSink for TeeSink<'_> {
+    fn begin(&mut self, n_vertices: u64, n_triangles: u64) -> Result<()> {
+        self.mesh.begin(n_vertices, n_triangles)?;
+        self.edges.begin(n_vertices, n_triangles)
+    }
+
+    fn vertex(&mut self, pos: [f32; 3], class: u8) -> Result<()> {
+        self.mesh.vertex(pos, class)?;
+        self.edges.vertex(pos, class)
+    }
+
+    fn triangle(&mut self, t: [u32; 3]) -> Result<()> {
+        self.mesh.triangle(t)?;
+        self.edges.triangle(t)
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        self.mesh.finish()?;
+        self.edges.finish()
+    }
+}
+
+/// Unit normal of a triangle (right-hand rule), `None` if it has no area.
+fn face_normal(p: [[f32; 3]; 3]) -> Option<[f32; 3]> {
+    let d = |a: [f32; 3], b: [f32; 3]| {
+        [
+            f64::from(b[0]) - f64::from(a[0]),
+            f64::from(b[1]) - f64::from(a[1]),
+            f64::from(b[2]) - f64::from(a[2]),
+        ]
+    };
+    let (u, v) = (d(p[0], p[1]), d(p[0], p[2]));
+    let n = [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ];
+    let len = norm(n);
+    // NaN compares as unordered: such a triangle has no usable normal either.
+    let least = DEGENERATE_SINE * norm(u) * norm(v);
+    if len.partial_cmp(&least) != Some(std::cmp::Ordering::Greater) {
+        return None;
+    }
+    Some(n.map(|c| (c / len) as f32))
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+/// The dihedral angle (degrees) of an edge between two faces with unit normals
+/// `n1`, `n2`: 180° − ∠(n₁, ±n₂), the sign making the faces consistently
+/// oriented (paper Section 2's ∠(η₁, −η₂)).
+pub fn dihedral_angle_deg(n1: [f32; 3], n2: [f32; 3], consistent: bool) -> f64 {
+    let dot: f64 = (0..3).map(|k| f64::from(n1[k]) * f64::from(n2[k])).sum();
+    let dot = if consistent { dot } else { -dot };
+    180.0 - dot.clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+/// FINDSHARP, paper Section 7, on one mesh edge: all its half-edges in `g`.
+/// Counts the edge and pushes it to `sharp` if its dihedral angle is below
+/// `limit_deg` (with SELECTIVEFINDSHARP's endpoint rule already folded into the
+/// half-edges' normal flags).
+fn classify_edge(
+    g: &[HalfEdge],
+    limit_deg: f64,
+    stats: &mut MeshEdgeStats,
+    sharp: &mut Vec<[u32; 2]>,
+) {
+    stats.edges += 1;
+    let (a, b) = match g {
+        [_] => {
+            stats.boundary_edges += 1;
+            return;
+        }
+        [a, b] => (a, b),
+        _ => {
+            stats.non_manifold_edges += 1;
+            return;
+        }
+    };
+    let consistent = (a.flags & FLAG_FORWARD) != (b.flags & FLAG_FORWARD);
+    if !consistent {
+        stats.inconsistent_edges += 1;
+    }
+    if a.flags & b.flags & FLAG_NORMAL == 0 {
+        return;
+    }
+    if dihedral_angle_deg(a.normal, b.normal, consistent) < limit_deg {
+        sharp.push(a.ends());
+    }
+}
+
+/// The graph over the endpoints of `sharp` (sorted mesh-id pairs).
+fn build_graph(
+    store: &VertexStore,
+    sharp: Vec<[u32; 2]>,
+    params: &SharpEdgeParams,
+    mesh: MeshEdgeStats,
+) -> Result<SharpGraph> {
+    let mut ids: Vec<u32> = sharp.iter().flatten().copied().collect();
+    ids.sort_unstable();
+    ids.dedup();
+    let mut positions = Vec::with_capacity(ids.len());
+    let mut classes = Vec::with_capacity(ids.len());
+    for &i in &ids {
+        let (p, c) = store
+            .get(i)
+            .ok_or_else(|| Error::Other(format!("FINDSHARP: lost vertex {i}")))?;
+        positions.push(p);
+        classes.push(c);
+    }
+    // Re-index in place: the sharp edges may be many on a noisy mesh.
+    let mut edges = sharp;
+    for e in &mut edges {
+        for v in e.iter_mut() {
+            *v = ids.binary_search(v).map(|k| k as u32).unwrap_or(0);
+        }
+    }
+    Ok(SharpGraph {
+        sharp_angle_deg: params.sharp_angle_deg,
+        selective: params.selective,
+        positions,
+        classes,
+        source_ids: ids,
+        edges,
+        mesh,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two triangles over the edge (0,1) along x, the second rotated about it.
+    fn hinge(open_deg: f64) -> (Vec<[f32; 3]>, [[u32; 3]; 2]) {
+        let a = open_deg.to_radians();
+        let verts = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.5, 1.0, 0.0],
+            [0.5, (a.cos()) as f32, (a.sin()) as f32],
+        ];
+        // (0,1,2) and (1,0,3): consistently oriented across edge (0,1).
+        (verts, [[0, 1, 2], [1, 0, 3]])
+    }
+
+    fn graph_of(verts: &[[f32; 3]], tris: &[[u32; 3]], params: SharpEdgeParams) -> SharpGraph {
+        let mut f = SharpEdgeFinder::new(params).unwrap();
+        f.begin(verts.len() as u64, tris.len() as u64).unwrap();
+        for v in verts {
+            f.vertex(*v, 1).unwrap();
+        }
+        for t in tris {
+            f.triangle(*t).unwrap();
+        }
+        f.finish().unwrap();
+        f.take_graph().unwrap()
+    }
+
+    #[test]
+    fn dihedral_angle_follows_the_paper() {
+        // The hinge's faces meet at `open` degrees (flat at 180).
+        for open in [30.0, 90.0, 139.0, 141.0, 180.0] {
+            let (v, t) = hinge(open);
+            let n1 = face_normal([v[0], v[1], v[2]]).unwrap();
+            let n2 = face_normal([v[1], v[0], v[3]]).unwrap();
+            let d = dihedral_angle_deg(n1, n2, true);
+            assert!((d - open).abs() < 1e-3, "{open}: {d}");
+            let g = graph_of(&v, &t, SharpEdgeParams::default());
+            assert_eq!(g.edges.len(), usize::from(open < 140.0), "{open}");
+        }
+    }
+
+    #[test]
+    fn flipped_face_is_counted_and_measured_as_if_consistent() {
+        let (v, t) = hinge(90.0);
+        let flipped = [t[0], [0, 1, 3]];
+        let g = graph_of(&v, &flipped, SharpEdgeParams::default());
+        assert_eq!(g.mesh.inconsistent_edges, 1);
+        assert_eq!(g.edges, vec![[0, 1]]);
+    }
+
+    #[test]
+    fn degenerate_and_non_manifold_edges_are_not_sharp() {
+        let (mut v, t) = hinge(90.0);
+        v.push([0.5, 0.0, -1.0]);
+        // A third face on edge (0,1), and a zero-area triangle.
+        let tris = [t[0], t[1], [0, 1, 4], [0, 0, 2]];
+        let g = graph_of(&v, &tris, SharpEdgeParams::default());
+        assert!(g.edges.is_empty());
+        assert_eq!(g.mesh.non_manifold_edges, 1);
+        assert_eq!(g.mesh.degenerate_triangles, 1);
+        assert_eq!(g.mesh.boundary_edges, 6);
+    }
+
+    #[test]
+    fn counts_are_checked_and_bad_indices_refused() {
+        let (v, _) = hinge(90.0);
+        let mut f = SharpEdgeFinder::new(SharpEdgeParams::default()).unwrap();
+        f.begin(4, 1).unwrap();
+        for p in &v {
+            f.vertex(*p, 0).unwrap();
+        }
+        assert!(f.vertex([0.0; 3], 0).is_err());
+        assert!(f.triangle([0, 1, 9]).is_err());
+        let mut f = SharpEdgeFinder::new(SharpEdgeParams::default()).unwrap();
+        f.begin(4, 2).unwrap();
+        for p in &v {
+            f.vertex(*p, 0).unwrap();
+        }
+        f.triangle([0, 1, 2]).unwrap();
+        assert!(f.finish().is_err(), "one triangle missing");
+        let bad = SharpEdgeParams {
+            sharp_angle_deg: 0.0,
+            ..SharpEdgeParams::default()
+        };
+        assert!(matches!(SharpEdgeFinder::new(bad), Err(Error::Usage(_))));
+    }
+
+    #[test]
+    fn degree_error_is_the_architecture_formula() {
+        let c = DegreeCounts {
+            deg1: 2,
+            deg2: 100,
+            deg3: 5,
+            gt3: 1,
+        };
+        let e = ExpectedDegree {
+            deg1: 0,
+            deg3: 8,
+            gt3: 0,
+        };
+        assert_eq!(c.degree_error(&e), 2 + 3 + 1);
+        assert_eq!(
+            DegreeCounts::from_degrees(&[0, 1, 2, 2, 3, 4, 7]),
+            DegreeCounts {
+                deg1: 1,
+                deg2: 2,
+                deg3: 1,
+                gt3: 2
+            }
+        );
+    }
+}

@@ -1,0 +1,456 @@
+//! The edge table of FINDSHARP in bounded memory: half-edges hash-partitioned by
+//! their vertex pair, spilled to disk as zstd blocks, then each partition sorted
+//! and grouped in RAM.
+//!
+//! ```text
+//!  triangle (a,b,c) ──▶ 3 half-edges {lo, hi, forward?, normal?}
+//!        │  partition = splitmix64(lo·2³² + hi ⊕ salt) mod P
+//!        ▼
+//!  per-partition buffer ──(full, and memory is short)──▶ zstd block appended to
+//!        │                                               one scratch file
+//!        ▼  after the last triangle, partition by partition:
+//!  blocks + buffer ──▶ Vec ──sort by key──▶ groups of equal (lo, hi) = mesh edges
+//! ```
+//!
+//! All half-edges of one mesh edge land in the same partition, so each
+//! partition is processed alone. P is chosen from the expected number of
+//! half-edges so that one partition fits the memory budget; a partition that
+//! turns out larger (the expectation was low: PLY polygons fan-split into more
+//! triangles than faces) is split again with a new salt, up to
+//! [`MAX_SPLIT_DEPTH`] times. Groups are handed out in an order that depends on
+//! P, so callers must not rely on it (FINDSHARP sorts its result).
+//!
+//! Block record encoding (little endian): the key `lo·2³² + hi` as a u64 with
+//! bit 63 = the face runs lo → hi and bit 31 = a normal follows, then the normal
+//! as three f32 when bit 31 is set. Vertex ids are below 2³¹ (PLY `int`), so
+//! those bits are free.
+
+use crate::error::{Error, Result};
+use crate::mesh::scratch::ScratchFile;
+use std::os::unix::fs::FileExt;
+use std::path::{Path, PathBuf};
+
+/// The face traverses its edge from the lower to the higher vertex id.
+pub(crate) const FLAG_FORWARD: u8 = 1;
+/// The half-edge carries a usable face normal (the face is not degenerate and,
+/// in SELECTIVEFINDSHARP, both endpoints are sharp).
+pub(crate) const FLAG_NORMAL: u8 = 2;
+
+/// Bytes one half-edge takes in memory (for sizing partitions).
+pub(crate) const HALF_EDGE_BYTES: u64 = std::mem::size_of::<HalfEdge>() as u64;
+/// How often an oversized partition is split again before it is processed in
+/// memory regardless (only a pathological mesh, one edge shared by millions of
+/// faces, gets there).
+pub(crate) const MAX_SPLIT_DEPTH: u32 = 4;
+/// zstd level of the spilled blocks.
+const ZSTD_LEVEL: i32 = 1;
+/// Largest number of records in one spilled block.
+const MAX_BLOCK_RECORDS: usize = 8192;
+/// Smallest number of records in one spilled block.
+const MIN_BLOCK_RECORDS: usize = 256;
+
+const KEY_FORWARD_BIT: u64 = 1 << 63;
+const KEY_NORMAL_BIT: u64 = 1 << 31;
+
+/// One side of a mesh edge: the vertex pair, how the face runs along it and the
+/// face's unit normal.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct HalfEdge {
+    /// `lo · 2³² + hi` with `lo < hi` the two vertex ids.
+    pub key: u64,
+    /// Unit normal of the face (right-hand rule); meaningful with [`FLAG_NORMAL`].
+    pub normal: [f32; 3],
+    /// [`FLAG_FORWARD`] | [`FLAG_NORMAL`].
+    pub flags: u8,
+}
+
+impl HalfEdge {
+    /// The two vertex ids, lower first.
+    pub fn ends(&self) -> [u32; 2] {
+        [(self.key >> 32) as u32, self.key as u32]
+    }
+
+    /// Appends the block encoding of this record to `out`.
+    fn encode(&self, out: &mut Vec<u8>) {
+        let mut key = self.key;
+        if self.flags & FLAG_FORWARD != 0 {
+            key |= KEY_FORWARD_BIT;
+        }
+        let has_normal = self.flags & FLAG_NORMAL != 0;
+        if has_normal {
+            key |= KEY_NORMAL_BIT;
+        }
+        out.extend_from_slice(&key.to_le_bytes());
+        if has_normal {
+            for c in self.normal {
+                out.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+    }
+
+    /// Decodes one record at the start of `bytes`; returns it and its length.
+    fn decode(bytes: &[u8]) -> Option<(HalfEdge, usize)> {
+        let raw = u64::from_le_bytes(bytes.get(..8)?.try_into().ok()?);
+        let mut flags = 0;
+        if raw & KEY_FORWARD_BIT != 0 {
+            flags |= FLAG_FORWARD;
+        }
+        let key = raw & !(KEY_FORWARD_BIT | KEY_NORMAL_BIT);
+        if raw & KEY_NORMAL_BIT == 0 {
+            return Some((
+                HalfEdge {
+                    key,
+                    normal: [0.0; 3],
+                    flags,
+                },
+                8,
+            ));
+        }
+        let n = bytes.get(8..20)?;
+        let f = |k: usize| f32::from_le_bytes([n[k], n[k + 1], n[k + 2], n[k + 3]]);
+        Some((
+            HalfEdge {
+                key,
+                normal: [f(0), f(4), f(8)],
+                flags: flags | FLAG_NORMAL,
+            },
+            20,
+        ))
+    }
+}
+
+/// splitmix64: a fast, well-mixing hash of the key (Steele, Lea, Flood 2014).
+fn mix(mut x: u64) -> u64 {
+    x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    x ^ (x >> 31)
+}
+
+/// Where one spilled block lies.
+#[derive(Clone, Copy, Debug)]
+struct BlockRef {
+    offset: u64,
+    stored: u32,
+    raw: u32,
+}
+
+/// One partition: spilled blocks plus the records still in memory.
+#[derive(Debug, Default)]
+struct Partition {
+    blocks: Vec<BlockRef>,
+    mem: Vec<HalfEdge>,
+    count: u64,
+}
+
+/// The scratch file the blocks go to, created at the first spill.
+struct Spill {
+    file: ScratchFile,
+    end: u64,
+    compressor: zstd::bulk::Compressor<'static>,
+    raw: Vec<u8>,
+}
+
+/// What the table did, for the report.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(crate) struct TableStats {
+    /// Partitions of the top level.
+    pub partitions: u64,
+    /// Oversized partitions split again.
+    pub splits: u64,
+    /// Compressed bytes written to scratch files (all levels).
+    pub spilled_bytes: u64,
+    /// Half-edges received.
+    pub half_edges: u64,
+}
+
+/// The half-edge table: push every half-edge, then [`process`](Self::process).
+pub(crate) struct HalfEdgeTable {
+    salt: u64,
+    parts: Vec<Partition>,
+    /// Most records one partition may hold when processed.
+    cap: usize,
+    /// Records per spilled block.
+    block: usize,
+    /// Records in all in-memory buffers.
+    buffered: usize,
+    spill: Option<Spill>,
+    temp_dir: Option<PathBuf>,
+    stats: TableStats,
+}
+
+impl HalfEdgeTable {
+    /// A table for about `expected` half-edges in `budget` bytes of memory.
+    pub(crate) fn new(expected: u64, budget: u64, temp_dir: Option<&Path>) -> Self {
+        Self::with_salt(expected, budget, temp_dir, 0)
+    }
+
+    fn with_salt(expected: u64, budget: u64, temp_dir: Option<&Path>, salt: u64) -> Self {
+        // One partition of `cap` records is resident while being sorted, next to
+        // at most cap/2 + P·block buffered records of the others: ≈ 1.5·cap in all.
+        let cap = usize::try_from((budget / HALF_EDGE_BYTES * 2 / 3).max(64)).unwrap_or(usize::MAX);
+        let p = usize::try_from(expected.div_ceil(cap as u64).max(1)).unwrap_or(usize::MAX);
+        let block = (cap / (2 * p)).clamp(MIN_BLOCK_RECORDS, MAX_BLOCK_RECORDS);
+        HalfEdgeTable {
+            salt,
+            parts: (0..p).map(|_| Partition::default()).collect(),
+            cap,
+            block,
+            buffered: 0,
+            spill: None,
+            temp_dir: temp_dir.map(Path::to_path_buf),
+            stats: TableStats {
+                partitions: p as u64,
+                ..TableStats::default()
+            },
+        }
+    }
+
+    /// Adds one half-edge.
+    pub(crate) fn push(&mut self, h: HalfEdge) -> Result<()> {
+        let p = (mix(h.key ^ self.salt) % self.parts.len() as u64) as usize;
+        let part = &mut self.parts[p];
+        part.mem.push(h);
+        part.count += 1;
+        self.buffered += 1;
+        self.stats.half_edges += 1;
+        if part.mem.len() >= self.block && self.buffered > self.cap / 2 {
+            self.flush(p)?;
+        }
+        if self.buffered > self.cap {
+            for q in 0..self.parts.len() {
+                self.flush(q)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes partition `p`'s buffer as one compressed block.
+    fn flush(&mut self, p: usize) -> Result<()> {
+        if self.parts[p].mem.is_empty() {
+            return Ok(());
+        }
+        if self.spill.is_none() {
+            let file = ScratchFile::create(self.temp_dir.as_deref(), "edge-table")?;
+            let compressor =
+                zstd::bulk::Compressor::new(ZSTD_LEVEL).map_err(|e| Error::io(file.path(), e))?;
+            self.spill = Some(Spill {
+                file,
+                end: 0,
+                compressor,
+                raw: Vec::new(),
+            });
+        }
+        let spill = self
+            .spill
+            .as_mut()
+            .ok_or_else(|| internal("no spill file"))?;
+        let part = &mut self.parts[p];
+        spill.raw.clear();
+        for h in &part.mem {
+            h.encode(&mut spill.raw);
+        }
+        let path = spill.file.path().to_path_buf();
+        let data = spill
+            .compressor
+            .compress(&spill.raw)
+            .map_err(|e| Error::io(&path, e))?;
+        spill
+            .file
+            .file()
+            .write_all_at(&data, spill.end)
+            .map_err(|e| Error::io(&path, e))?;
+        let too_big = |_| internal("spilled block larger than 4 GiB");
+        part.blocks.push(BlockRef {
+            offset: spill.end,
+            stored: u32::try_from(data.len()).map_err(too_big)?,
+            raw: u32::try_from(spill.raw.len()).map_err(too_big)?,
+        });
+        spill.end += data.len() as u64;
+        self.stats.spilled_bytes += data.len() as u64;
+        self.buffered -= part.mem.len();
+        part.mem = Vec::new();
+        Ok(())
+    }
+
+    /// Hands every group of half-edges with the same vertex pair to `group`,
+    /// partition by partition (each group exactly once; order unspecified).
+    pub(crate) fn process(mut self, group: &mut dyn FnMut(&[HalfEdge])) -> Result<TableStats> {
+        self.process_level(0, group)?;
+        Ok(self.stats)
+    }
+
+    fn process_level(&mut self, depth: u32, group: &mut dyn FnMut(&[HalfEdge])) -> Result<()> {
+        for p in 0..self.parts.len() {
+            let part = std::mem::take(&mut self.parts[p]);
+            self.buffered -= part.mem.len();
+            if part.count as usize > self.cap && depth < MAX_SPLIT_DEPTH {
+                self.split(part, depth, group)?;
+            } else {
+                let mut records = self.load(part)?;
+                records.sort_unstable_by_key(|h| (h.key, h.flags));
+                for g in records.chunk_by(|a, b| a.key == b.key) {
+                    group(g);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Re-partitions an oversized partition with a new salt and processes it.
+    fn split(
+        &mut self,
+        part: Partition,
+        depth: u32,
+        group: &mut dyn FnMut(&[HalfEdge]),
+    ) -> Result<()> {
+        self.stats.splits += 1;
+        let budget = (self.cap as u64 * 3 / 2) * HALF_EDGE_BYTES;
+        let salt = mix(self.salt ^ (0x5eed + u64::from(depth)));
+        // Twice the partitions the count asks for: the split must leave room.
+        let mut sub = HalfEdgeTable::with_salt(
+            part.count.saturating_mul(2),
+            budget,
+            self.temp_dir.as_deref(),
+            salt,
+        );
+        for b in &part.blocks {
+            for h in self.read_block(b)? {
+                sub.push(h)?;
+            }
+        }
+        for h in part.mem {
+            sub.push(h)?;
+        }
+        sub.process_level(depth + 1, group)?;
+        self.stats.splits += sub.stats.splits;
+        self.stats.spilled_bytes += sub.stats.spilled_bytes;
+        Ok(())
+    }
+
+    /// All records of a partition in one vector.
+    fn load(&self, part: Partition) -> Result<Vec<HalfEdge>> {
+        let mut records = Vec::new();
+        records
+            .try_reserve_exact(part.count as usize)
+            .map_err(|_| {
+                Error::Other(format!(
+                    "cannot hold {} mesh half-edges in memory; give FINDSHARP a larger memory budget",
+                    part.count
+                ))
+            })?;
+        for b in &part.blocks {
+            records.extend(self.read_block(b)?);
+        }
+        records.extend(part.mem);
+        Ok(records)
+    }
+
+    /// Reads and decodes one spilled block.
+    fn read_block(&self, b: &BlockRef) -> Result<Vec<HalfEdge>> {
+        let spill = self
+            .spill
+            .as_ref()
+            .ok_or_else(|| internal("block without spill file"))?;
+        let path = spill.file.path();
+        let mut stored = vec![0u8; b.stored as usize];
+        spill
+            .file
+            .file()
+            .read_exact_at(&mut stored, b.offset)
+            .map_err(|e| Error::io(path, e))?;
+        let raw =
+            zstd::bulk::decompress(&stored, b.raw as usize).map_err(|e| Error::io(path, e))?;
+        let mut out = Vec::with_capacity(raw.len() / 8);
+        let mut at = 0;
+        while at < raw.len() {
+            let (h, n) = HalfEdge::decode(&raw[at..]).ok_or_else(|| {
+                Error::Other(format!("{}: damaged edge-table block", path.display()))
+            })?;
+            out.push(h);
+            at += n;
+        }
+        Ok(out)
+    }
+}
+
+fn internal(what: &str) -> Error {
+    Error::Other(format!(
+        "internal error in the FINDSHARP edge table: {what}"
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn half(lo: u32, hi: u32, k: u32) -> HalfEdge {
+        HalfEdge {
+            key: (u64::from(lo) << 32) | u64::from(hi),
+            normal: [k as f32, 0.5, -1.0],
+            flags: if k.is_multiple_of(3) { FLAG_NORMAL } else { 0 } | (k % 2) as u8,
+        }
+    }
+
+    /// Every (lo, hi) with lo < hi < n, each twice.
+    fn fill(table: &mut HalfEdgeTable, n: u32) -> Vec<HalfEdge> {
+        let mut all = Vec::new();
+        let mut k = 0;
+        for lo in 0..n {
+            for hi in lo + 1..n {
+                for _ in 0..2 {
+                    let mut h = half(lo, hi, k);
+                    if h.flags & FLAG_NORMAL == 0 {
+                        h.normal = [0.0; 3];
+                    }
+                    table.push(h).unwrap();
+                    all.push(h);
+                    k += 1;
+                }
+            }
+        }
+        all
+    }
+
+    fn collect(table: HalfEdgeTable) -> (Vec<Vec<HalfEdge>>, TableStats) {
+        let mut groups = Vec::new();
+        let stats = table.process(&mut |g| groups.push(g.to_vec())).unwrap();
+        groups.sort_by_key(|g| g[0].key);
+        (groups, stats)
+    }
+
+    #[test]
+    fn encoding_round_trips() {
+        for k in 0..6 {
+            let mut h = half(7, (1 << 31) - 1, k);
+            if h.flags & FLAG_NORMAL == 0 {
+                h.normal = [0.0; 3];
+            }
+            let mut buf = Vec::new();
+            h.encode(&mut buf);
+            let (back, n) = HalfEdge::decode(&buf).unwrap();
+            assert_eq!(n, buf.len());
+            assert_eq!(back, h);
+            assert_eq!(back.ends(), [7, (1 << 31) - 1]);
+        }
+        assert!(HalfEdge::decode(&[1, 2, 3]).is_none());
+    }
+
+    #[test]
+    fn tiny_budget_spills_and_splits_but_groups_are_the_same() {
+        let mut big = HalfEdgeTable::new(10_000, 1 << 30, None);
+        let mut small = HalfEdgeTable::new(100, 2_000, None);
+        let all = fill(&mut big, 60);
+        fill(&mut small, 60);
+        let (g_big, s_big) = collect(big);
+        let (g_small, s_small) = collect(small);
+        assert_eq!(s_big.partitions, 1);
+        assert_eq!(s_big.spilled_bytes, 0);
+        assert!(s_small.spilled_bytes > 0, "{s_small:?}");
+        assert!(s_small.splits > 0, "{s_small:?}");
+        assert_eq!(g_big.len(), 60 * 59 / 2);
+        assert_eq!(g_big, g_small);
+        assert!(g_big.iter().all(|g| g.len() == 2 && g[0].key == g[1].key));
+        assert_eq!(s_small.half_edges, all.len() as u64);
+    }
+}
