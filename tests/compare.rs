@@ -1,0 +1,87 @@
+//! `crease compare` runs the five reconstructions of the paper's Table 5 and
+//! reports their sharp-edge degree counts.
+
+mod common;
+
+use common::run;
+
+#[test]
+fn compare_reports_the_five_reconstructions() {
+    let dir = tempfile::tempdir().unwrap();
+    let vol = dir.path().join("b.nhdr");
+    let truth = dir.path().join("b.json");
+    let out = run(&[
+        "synth",
+        "box",
+        "--dims",
+        "40,40,40",
+        "--truth",
+        truth.to_str().unwrap(),
+        "-o",
+        vol.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let out = run(&[
+        "compare",
+        vol.to_str().unwrap(),
+        "--iso",
+        "15500",
+        "--truth",
+        truth.to_str().unwrap(),
+        "--json",
+        "--quiet",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    let names: Vec<String> = rows
+        .iter()
+        .map(|r| {
+            format!(
+                "{}/{}",
+                r["gradient"].as_str().unwrap(),
+                r["method"].as_str().unwrap()
+            )
+        })
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "central/dc",
+            "reliable/dc",
+            "central/mergesharp",
+            "reliable/mergesharp",
+            "-/mc"
+        ]
+    );
+    for r in rows {
+        assert!(r["triangles"].as_u64().unwrap() > 1000);
+        assert!(r["degree_error"].is_u64());
+    }
+    // On an axis-aligned box, RELIABLEGRAD + MERGESHARP reconstructs the 8 corners
+    // and 12 edges exactly; marching cubes rounds every edge off.
+    let rm = &rows[3];
+    assert_eq!(rm["degree"]["3"], 8);
+    assert_eq!(rm["degree_error"], 0);
+    assert!(rows[4]["degree_error"].as_u64().unwrap() > 0);
+    let text = run(&[
+        "compare",
+        vol.to_str().unwrap(),
+        "--iso",
+        "15500",
+        "--quiet",
+    ]);
+    assert!(String::from_utf8_lossy(&text.stdout).contains("| reliable | mergesharp |"));
+}
+
+#[test]
+fn compare_refuses_stdin() {
+    let out = run(&[
+        "compare", "-", "--dims", "4,4,4", "--dtype", "u8", "--iso", "1",
+    ]);
+    common::assert_clean_failure(&out, 2, &["stdin"]);
+}
