@@ -405,7 +405,7 @@ fn temp_files_are_removed_and_failed_runs_leave_nothing() {
         assert!(finalize(&store, &map, sink.as_mut()).is_err());
     }
     assert!(dir_is_empty(out.path()), "no partial mesh");
-    // A merge target three slabs away from a quad's slab is refused, not guessed.
+    // A merge target beyond the final pass's window is refused, not guessed.
     let mut far_store = ChunkStore::create(Some(tmp.path())).unwrap();
     let row = |z: f32| -> Vec<VertexRecord> {
         (0..4)
@@ -415,7 +415,8 @@ fn temp_files_are_removed_and_failed_runs_leave_nothing() {
             })
             .collect()
     };
-    for z in 0..4 {
+    let reach = crease::mesh::finalize::WINDOW_REACH;
+    for z in 0..reach + 2 {
         let quads: &[QuadRecord] = if z == 0 {
             &[QuadRecord { v: [0, 1, 5, 4] }]
         } else {
@@ -423,11 +424,13 @@ fn temp_files_are_removed_and_failed_runs_leave_nothing() {
         };
         far_store.write_slab(z, &row(z as f32), quads).unwrap();
     }
-    let far = MergeMap::from_pairs(vec![(0, 12)], vec![]).unwrap();
+    let far = MergeMap::from_pairs(vec![(0, 4 * (reach as u64 + 1))], vec![]).unwrap();
     {
         let mut sink = create_writer(&path).unwrap();
         match finalize(&far_store, &far, sink.as_mut()) {
-            Err(Error::Other(msg)) => assert!(msg.contains("outside slabs 0..=2"), "{msg}"),
+            Err(Error::Other(msg)) => {
+                assert!(msg.contains(&format!("outside slabs 0..={reach}")), "{msg}")
+            }
             other => panic!("expected a window error, got {other:?}"),
         }
     }

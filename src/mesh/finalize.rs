@@ -26,8 +26,10 @@ use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 
 /// zstd level of the temporary triangle stream.
 const TRIANGLE_ZSTD_LEVEL: i32 = 1;
-/// Slabs on either side of z whose vertices a quad of slab z may reach after merging.
-const WINDOW_REACH: usize = 2;
+/// Slabs on either side of z whose vertices a quad of slab z may reach after
+/// merging: quads reach slabs z±1, and a merged vertex's target may lie two
+/// slabs from it (the selection lets a cube join a cover up to two slabs away).
+pub const WINDOW_REACH: usize = 3;
 
 /// What the final pass wrote and removed (the report's `mesh` fields).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
@@ -157,8 +159,8 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 }
 
 /// Runs the final pass: triangulates `store` under `map` and writes the mesh to
-/// `sink`, from `begin` through `finish`. Memory: five decoded slabs, the
-/// duplicate sets of five slabs and the map.
+/// `sink`, from `begin` through `finish`. Memory: 2·WINDOW_REACH + 1 decoded
+/// slabs, the duplicate sets of as many slabs and the map.
 pub fn finalize(store: &ChunkStore, map: &MergeMap, sink: &mut dyn MeshSink) -> Result<FinalStats> {
     let n_out = check_counts(store, map)?;
     let mut tri = TriangleSpool::create(store)?;
@@ -320,7 +322,7 @@ impl VertexWindow {
     }
 }
 
-/// Triangles that touch a merge target, per slab, for the last five slabs.
+/// Triangles that touch a merge target, per slab, for the last 2·WINDOW_REACH + 1 slabs.
 ///
 /// Only such triangles can be duplicates, and two duplicates share a target t,
 /// so both come from quads of slabs within t's slab ± 2: four slabs apart at most.
@@ -330,7 +332,7 @@ struct DuplicateFilter {
 }
 
 impl DuplicateFilter {
-    /// Starts a new slab, forgetting the slab five back.
+    /// Starts a new slab, forgetting the oldest one.
     fn advance(&mut self) {
         let mut set = if self.sets.len() > 2 * WINDOW_REACH {
             self.sets.pop_front().unwrap_or_default()
@@ -514,17 +516,17 @@ mod tests {
     }
 
     #[test]
-    fn duplicate_filter_forgets_after_five_slabs() {
+    fn duplicate_filter_forgets_after_the_window() {
         let mut d = DuplicateFilter::default();
         d.advance();
         assert!(d.insert([1, 2, 3]));
         assert!(!d.insert([3, 1, 2]), "same vertex set");
-        for _ in 0..4 {
+        for _ in 0..2 * WINDOW_REACH {
             d.advance();
             assert!(!d.insert([2, 3, 1]));
         }
         d.advance();
-        assert!(d.insert([1, 2, 3]), "forgotten after five slabs");
-        assert!(d.sets.len() <= 5);
+        assert!(d.insert([1, 2, 3]), "forgotten after the window");
+        assert!(d.sets.len() <= 2 * WINDOW_REACH + 1);
     }
 }

@@ -14,8 +14,8 @@
 //! * its cube touches the grid boundary (the surface may be open there),
 //! * its point lies farther than `max_linf` from its cube centre,
 //! * its point lies inside a cube already covered by another selected cube —
-//!   then the candidate's cube joins that vertex's cover (if it is within two
-//!   cubes and one slab of it), so no smooth vertex is left on the feature
+//!   then the candidate's cube joins that vertex's cover (if it is within three
+//!   cubes and two slabs of it), so no smooth vertex is left on the feature
 //!   between two selected ones,
 //! * selecting it would create a degenerate triangle with two already selected
 //!   vertices: when the three cubes' 3×3×3 blocks overlap pairwise their merged
@@ -200,10 +200,11 @@ pub fn select(table: &SharpVertexTable, dims: [usize; 3], params: &SelectParams)
             // Its point already belongs to a selected vertex: the cube joins that
             // vertex's cover, so its own vertex does not sit on the feature as a
             // smooth vertex between two selected ones.
-            // Only cubes the final pass can merge: within two cubes of the
-            // target and one slab (its window holds slabs z−2 ..= z+2).
+            // Only cubes the final pass can merge: within three cubes and two
+            // slabs of the target (mesh::finalize::WINDOW_REACH).
             let s = &sel.selected[index_of[&target]];
-            if linf_cubes(s.cube, c.cube) <= 2 && s.cube[2].abs_diff(c.cube[2]) <= 1 {
+            let dz = (crate::mesh::finalize::WINDOW_REACH - 1) as u32;
+            if linf_cubes(s.cube, c.cube) <= 3 && s.cube[2].abs_diff(c.cube[2]) <= dz {
                 sel.cover.insert(key, target);
                 sel.stats.joined += 1;
             }
