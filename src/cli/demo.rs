@@ -46,6 +46,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
         p("block.ply"),
         p("block-report.json"),
     );
+    let edges = p("block-edges.ply");
     let mut synth: Vec<String> = vec!["synth".into()];
     synth.extend(DEMO_SYNTH.iter().map(|s| s.to_string()));
     synth.extend(["--truth".into(), truth.clone(), "-o".into(), vol.clone()]);
@@ -61,6 +62,12 @@ pub fn run(args: DemoArgs) -> Result<()> {
         format!("{truth_iso}"),
     ];
     extract.extend(["-o".into(), mesh.clone(), "--report".into(), report.clone()]);
+    extract.extend([
+        "--edges".into(),
+        edges.clone(),
+        "--truth".into(),
+        truth.clone(),
+    ]);
     if let Some(t) = args.progress.threads {
         extract.extend(["--threads".into(), t.to_string()]);
     }
@@ -77,7 +84,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
         super::run(cli)?;
     }
     if !args.progress.quiet {
-        eprintln!("crease demo: wrote {vol}, {truth}, {mesh} and {report}");
+        eprintln!("crease demo: wrote {vol}, {truth}, {mesh}, {edges} and {report}");
     }
     Ok(())
 }
