@@ -3,13 +3,13 @@
 //! the sharp-edge graph, optionally writes the graph and compares it with a
 //! `crease synth` ground truth.
 
+use super::SharpEdgeArgs;
 use clap::Args;
 use crease::mesh::sharp_edges::{
     check_edges_path, compare_with_truth, find_sharp_edges_in_ply, write_edges, SharpEdgeParams,
-    SharpGraph, TruthComparison, COVER_RADIUS_VOXELS, DEFAULT_SHARP_ANGLE_DEG,
+    SharpGraph, TruthComparison, COVER_RADIUS_VOXELS,
 };
 use crease::mesh::PlyReader;
-use crease::synth::GroundTruth;
 use crease::{Error, Result};
 use std::path::PathBuf;
 
@@ -23,17 +23,8 @@ pub struct EdgesArgs {
     /// authors' findsharp/countdegree tools use).
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// Mesh edges with a dihedral angle below this (degrees; 180 = flat, 90 = a
-    /// right-angle edge) are sharp.
-    #[arg(long, default_value_t = DEFAULT_SHARP_ANGLE_DEG)]
-    pub sharp_angle: f64,
-    /// FINDSHARP: do not require both endpoints to be flagged sharp.
-    #[arg(long)]
-    pub no_selective: bool,
-    /// Ground truth from `crease synth --truth`: degree error, corner distances
-    /// and the share of true sharp-edge length covered.
-    #[arg(long)]
-    pub truth: Option<PathBuf>,
+    #[command(flatten)]
+    pub sharp: SharpEdgeArgs,
     /// Print the report's `sharp_graph` object as JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -54,22 +45,19 @@ pub fn run(args: EdgesArgs) -> Result<()> {
     if let Some(out) = &args.output {
         check_edges_path(out)?;
     }
-    let truth = args.truth.as_ref().map(GroundTruth::read).transpose()?;
+    let truth = args.sharp.read_truth()?;
     let mut reader = PlyReader::open(&args.mesh)?;
-    let selective = !args.no_selective && reader.has_sharp();
-    if !args.no_selective && !reader.has_sharp() && !args.quiet {
+    if !args.sharp.no_selective && !reader.has_sharp() && !args.quiet {
         eprintln!(
             "crease edges: {} has no 'sharp' vertex property (not written by crease extract): \
              falling back to FINDSHARP, every mesh edge with a dihedral angle below {}°",
             args.mesh.display(),
-            args.sharp_angle
+            args.sharp.sharp_angle
         );
     }
     let params = SharpEdgeParams {
-        sharp_angle_deg: args.sharp_angle,
-        selective,
         memory_budget: args.memory_mib.saturating_mul(1 << 20),
-        temp_dir: args.temp_dir.clone(),
+        ..args.sharp.params(reader.has_sharp(), args.temp_dir.clone())
     };
     let graph = find_sharp_edges_in_ply(&mut reader, &params)?;
     if let Some(out) = &args.output {

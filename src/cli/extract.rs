@@ -1,19 +1,18 @@
 //! `crease extract`: the main job, volume in, mesh with sharp features out.
 
-use super::{GradArgs, InputArgs, ProgressArgs};
+use super::{GradArgs, InputArgs, ProgressArgs, SharpEdgeArgs};
 use clap::{Args, ValueEnum};
 use crease::grad::GradientMode;
 use crease::mesh::create_writer;
 use crease::mesh::sharp_edges::{
     check_edges_path, compare_with_truth, write_edges, SharpEdgeFinder, SharpEdgeParams,
-    SharpGraph, TeeSink, TruthComparison, DEFAULT_SHARP_ANGLE_DEG,
+    SharpGraph, TeeSink, TruthComparison,
 };
 use crease::mesh::MeshSink;
 use crease::output::AtomicFile;
 use crease::pipeline::{extract, ExtractParams, ExtractReport, Method};
 use crease::sharp::select::SelectParams;
 use crease::sharp::{PlaneOffset, PositionParams};
-use crease::synth::GroundTruth;
 use crease::volume::VolumeInfo;
 use crease::{Error, Result};
 use serde_json::json;
@@ -40,8 +39,21 @@ pub enum PlaneOffsetArg {
     Vertex,
 }
 
-/// Options of `crease extract`.
+/// Options of `crease extract`. The shared sharp-edge options keep the help texts
+/// written for this command.
 #[derive(Args, Debug)]
+#[command(
+    mut_arg("sharp_angle", |a| a.help(
+        "Mesh edges with a dihedral angle below this (degrees; 180 = flat) are sharp"
+    )),
+    mut_arg("no_selective", |a| a.help(
+        "FINDSHARP: sharp edges need not join two vertices MERGESHARP classed sharp"
+    )),
+    mut_arg("truth", |a| a.help(
+        "Ground truth from `crease synth --truth`: degree error, corner distances and \
+         covered sharp-edge length go into the report's sharp_graph"
+    ))
+)]
 pub struct ExtractArgs {
     #[command(flatten)]
     pub input: InputArgs,
@@ -57,16 +69,8 @@ pub struct ExtractArgs {
     /// Write the sharp-edge graph (SELECTIVEFINDSHARP): .ply, .obj, .vtk, .vtp or .line.
     #[arg(long)]
     pub edges: Option<PathBuf>,
-    /// Mesh edges with a dihedral angle below this (degrees; 180 = flat) are sharp.
-    #[arg(long, default_value_t = DEFAULT_SHARP_ANGLE_DEG)]
-    pub sharp_angle: f64,
-    /// FINDSHARP: sharp edges need not join two vertices MERGESHARP classed sharp.
-    #[arg(long)]
-    pub no_selective: bool,
-    /// Ground truth from `crease synth --truth`: degree error, corner distances and
-    /// covered sharp-edge length go into the report's sharp_graph.
-    #[arg(long)]
-    pub truth: Option<PathBuf>,
+    #[command(flatten)]
+    pub sharp: SharpEdgeArgs,
     /// Reuse gradients from `crease gradients` (or the authors' *.grad.nrrd files).
     #[arg(long)]
     pub gradients: Option<String>,
@@ -103,7 +107,7 @@ pub struct ExtractArgs {
 pub fn run(args: ExtractArgs) -> Result<()> {
     let params = build_params(&args)?;
     let edge_params = edge_params(&args)?;
-    let truth = args.truth.as_ref().map(GroundTruth::read).transpose()?;
+    let truth = args.sharp.read_truth()?;
     let mut src = args.input.open()?;
     let info = src.info().clone();
     let mut grad_src = match &args.gradients {
@@ -164,14 +168,9 @@ fn edge_params(args: &ExtractArgs) -> Result<Option<SharpEdgeParams>> {
     if let Some(path) = &args.edges {
         check_edges_path(path)?;
     }
-    let p = SharpEdgeParams {
-        sharp_angle_deg: args.sharp_angle,
-        selective: !args.no_selective,
-        temp_dir: args.temp_dir.clone(),
-        ..SharpEdgeParams::default()
-    };
+    let p = args.sharp.params(true, args.temp_dir.clone());
     p.validate()?;
-    let wanted = args.edges.is_some() || args.truth.is_some() || args.report.is_some();
+    let wanted = args.edges.is_some() || args.sharp.truth.is_some() || args.report.is_some();
     Ok(wanted.then_some(p))
 }
 

@@ -10,8 +10,11 @@ mod info;
 mod synth;
 
 use clap::{Args, Parser, Subcommand};
+use crease::mesh::sharp_edges::{SharpEdgeParams, DEFAULT_SHARP_ANGLE_DEG};
+use crease::synth::GroundTruth;
 use crease::volume::{Dtype, Endian, RawLayout};
 use crease::{Error, Result};
+use std::path::PathBuf;
 
 /// Isosurfaces with sharp edges and corners from CT scans.
 #[derive(Parser, Debug)]
@@ -209,6 +212,43 @@ impl GradArgs {
         };
         p.validate()?;
         Ok(p)
+    }
+}
+
+/// The FINDSHARP / SELECTIVEFINDSHARP options (paper Section 7) that `crease edges`
+/// and `crease extract` share. The help texts are those of `crease edges`;
+/// `crease extract` words them for its own context with `mut_arg`.
+#[derive(Args, Debug, Clone)]
+pub struct SharpEdgeArgs {
+    /// Mesh edges with a dihedral angle below this (degrees; 180 = flat, 90 = a
+    /// right-angle edge) are sharp.
+    #[arg(long, default_value_t = DEFAULT_SHARP_ANGLE_DEG)]
+    pub sharp_angle: f64,
+    /// FINDSHARP: do not require both endpoints to be flagged sharp.
+    #[arg(long)]
+    pub no_selective: bool,
+    /// Ground truth from `crease synth --truth`: degree error, corner distances
+    /// and the share of true sharp-edge length covered.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+}
+
+impl SharpEdgeArgs {
+    /// The parameters as the library takes them (not yet validated), with the
+    /// default memory budget. SELECTIVEFINDSHARP unless `--no-selective` or the
+    /// mesh has no sharp flags (`has_sharp` false).
+    pub fn params(&self, has_sharp: bool, temp_dir: Option<PathBuf>) -> SharpEdgeParams {
+        SharpEdgeParams {
+            sharp_angle_deg: self.sharp_angle,
+            selective: !self.no_selective && has_sharp,
+            temp_dir,
+            ..SharpEdgeParams::default()
+        }
+    }
+
+    /// The `--truth` ground truth, read now (`None` without the flag).
+    pub fn read_truth(&self) -> Result<Option<GroundTruth>> {
+        self.truth.as_ref().map(GroundTruth::read).transpose()
     }
 }
 

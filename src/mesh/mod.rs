@@ -36,7 +36,9 @@ pub use merge::MergeMap;
 pub use reader::{PlyFormat, PlyHeader, PlyReader, PlyVertex};
 
 use crate::error::{Error, Result};
-use std::path::Path;
+use crate::output::AtomicFile;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
 /// Vertex class "smooth" (the PLY `sharp` property value 0).
 pub const CLASS_SMOOTH: u8 = 0;
@@ -107,6 +109,74 @@ pub fn create_writer(path: &Path) -> Result<Box<dyn MeshSink>> {
             SUPPORTED_EXTENSIONS.map(|e| format!(".{e}")).join(", ")
         ))),
     }
+}
+
+/// The file half shared by the mesh writers: the destination, the [`AtomicFile`]
+/// until it is committed, and the [`SinkCounts`] that decide whether it may be.
+///
+/// Every write error names the destination path; writing after
+/// [`MeshFile::finish`] is an error, not a panic.
+struct MeshFile {
+    path: PathBuf,
+    file: Option<AtomicFile>,
+    counts: SinkCounts,
+}
+
+impl MeshFile {
+    /// Starts writing `path` under a temporary name.
+    fn create(path: &Path) -> Result<Self> {
+        Ok(MeshFile {
+            path: path.to_path_buf(),
+            file: Some(AtomicFile::create(path)?),
+            counts: SinkCounts::default(),
+        })
+    }
+
+    /// The open file, or the "already finished" error.
+    fn out(&mut self) -> Result<&mut AtomicFile> {
+        self.file.as_mut().ok_or_else(|| finished(&self.path))
+    }
+
+    /// Writes raw bytes (binary PLY records).
+    fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
+        let r = self.out()?.write_all(bytes);
+        r.map_err(|e| Error::io(&self.path, e))
+    }
+
+    /// Writes formatted text; lets `write!`/`writeln!` target a `MeshFile`.
+    fn write_fmt(&mut self, args: std::fmt::Arguments<'_>) -> Result<()> {
+        let r = self.out()?.write_fmt(args);
+        r.map_err(|e| Error::io(&self.path, e))
+    }
+
+    /// [`SinkCounts::begin`] for this file.
+    fn begin(&mut self, n_vertices: u64, n_triangles: u64) -> Result<()> {
+        self.counts.begin(&self.path, n_vertices, n_triangles)
+    }
+
+    /// [`SinkCounts::vertex`] for this file.
+    fn vertex(&mut self) -> Result<()> {
+        self.counts.vertex(&self.path)
+    }
+
+    /// [`SinkCounts::triangle`] for this file.
+    fn triangle(&mut self, t: [u32; 3]) -> Result<()> {
+        self.counts.triangle(&self.path, t)
+    }
+
+    /// Checks that everything announced arrived, then commits the file.
+    fn finish(&mut self) -> Result<()> {
+        self.counts.finish(&self.path)?;
+        self.file
+            .take()
+            .ok_or_else(|| finished(&self.path))?
+            .commit()
+    }
+}
+
+/// The error for writing after [`MeshSink::finish`].
+fn finished(path: &Path) -> Error {
+    Error::Other(format!("{}: mesh already finished", path.display()))
 }
 
 /// Bookkeeping shared by the writers: announced counts versus what arrived.
@@ -191,4 +261,42 @@ fn order_error(path: &Path, what: &str) -> Error {
         "{}: {what} written out of order or beyond the announced count",
         path.display()
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One triangle through every writer; `finish` commits, and any call after
+    /// it is the "already finished" error naming the file (the shared `MeshFile`).
+    #[test]
+    fn writers_commit_once_and_refuse_writes_after_finish() {
+        let dir = tempfile::tempdir().unwrap();
+        for ext in SUPPORTED_EXTENSIONS {
+            let path = dir.path().join(format!("t.{ext}"));
+            let mut w = create_writer(&path).unwrap();
+            w.begin(3, 1).unwrap();
+            for p in [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.5, 0.0]] {
+                w.vertex(p, CLASS_EDGE).unwrap();
+            }
+            w.triangle([0, 1, 2]).unwrap();
+            assert!(!path.exists(), "{ext}: committed before finish");
+            w.finish().unwrap();
+            assert!(path.exists(), "{ext}");
+            let err = w.finish().unwrap_err().to_string();
+            assert!(err.contains("already finished"), "{err}");
+            assert!(err.contains(&path.display().to_string()), "{err}");
+            let err = w.begin(3, 1).unwrap_err().to_string();
+            assert!(err.contains("started twice"), "{err}");
+        }
+        let off = std::fs::read_to_string(dir.path().join("t.off")).unwrap();
+        assert_eq!(off, "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1.5 0\n3 0 1 2\n");
+        let obj = std::fs::read_to_string(dir.path().join("t.obj")).unwrap();
+        assert!(
+            obj.ends_with("v 0 0 0\nv 1 0 0\nv 0 1.5 0\nf 1 2 3\n"),
+            "{obj}"
+        );
+        let ply = std::fs::read(dir.path().join("t.ply")).unwrap();
+        assert_eq!(ply.len(), ply::ply_header(3, 1).len() + 4 * 13);
+    }
 }

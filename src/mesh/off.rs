@@ -2,61 +2,44 @@
 //! `x y z` line per vertex, one `3 a b c` line per triangle. No sharp flags.
 //!
 //! Floats are printed in Rust's shortest round-trip form, so reading the file
-//! back gives the exact `f32` positions. Written through [`AtomicFile`].
+//! back gives the exact `f32` positions. Written through
+//! [`AtomicFile`](crate::output::AtomicFile).
 
-use super::ply::finished;
-use super::{MeshSink, SinkCounts};
-use crate::error::{Error, Result};
-use crate::output::AtomicFile;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use super::{MeshFile, MeshSink};
+use crate::error::Result;
+use std::path::Path;
 
 /// Streams a mesh into an ASCII `.off` file.
 pub struct OffWriter {
-    path: PathBuf,
-    file: Option<AtomicFile>,
-    counts: SinkCounts,
+    file: MeshFile,
 }
 
 impl OffWriter {
     /// Starts writing `path` (under a temporary name until [`MeshSink::finish`]).
     pub fn create(path: &Path) -> Result<Self> {
         Ok(OffWriter {
-            path: path.to_path_buf(),
-            file: Some(AtomicFile::create(path)?),
-            counts: SinkCounts::default(),
+            file: MeshFile::create(path)?,
         })
-    }
-
-    fn out(&mut self) -> Result<&mut AtomicFile> {
-        self.file.as_mut().ok_or_else(|| finished(&self.path))
     }
 }
 
 impl MeshSink for OffWriter {
     fn begin(&mut self, n_vertices: u64, n_triangles: u64) -> Result<()> {
-        self.counts.begin(&self.path, n_vertices, n_triangles)?;
-        let r = writeln!(self.out()?, "OFF\n{n_vertices} {n_triangles} 0");
-        r.map_err(|e| Error::io(&self.path, e))
+        self.file.begin(n_vertices, n_triangles)?;
+        writeln!(self.file, "OFF\n{n_vertices} {n_triangles} 0")
     }
 
     fn vertex(&mut self, pos: [f32; 3], _class: u8) -> Result<()> {
-        self.counts.vertex(&self.path)?;
-        let r = writeln!(self.out()?, "{} {} {}", pos[0], pos[1], pos[2]);
-        r.map_err(|e| Error::io(&self.path, e))
+        self.file.vertex()?;
+        writeln!(self.file, "{} {} {}", pos[0], pos[1], pos[2])
     }
 
     fn triangle(&mut self, t: [u32; 3]) -> Result<()> {
-        self.counts.triangle(&self.path, t)?;
-        let r = writeln!(self.out()?, "3 {} {} {}", t[0], t[1], t[2]);
-        r.map_err(|e| Error::io(&self.path, e))
+        self.file.triangle(t)?;
+        writeln!(self.file, "3 {} {} {}", t[0], t[1], t[2])
     }
 
     fn finish(&mut self) -> Result<()> {
-        self.counts.finish(&self.path)?;
-        self.file
-            .take()
-            .ok_or_else(|| finished(&self.path))?
-            .commit()
+        self.file.finish()
     }
 }

@@ -20,7 +20,7 @@
 //! the size is known.
 
 use super::sample::decode;
-use super::{SliceSource, VolumeInfo};
+use super::{Dtype, Endian, Grid, SliceSource, VolumeInfo};
 use crate::error::{Error, Result};
 use memmap2::{Mmap, MmapOptions};
 use std::fs::File;
@@ -159,6 +159,50 @@ pub fn check_spacing(spacing: [f64; 3]) -> std::result::Result<(), String> {
         }
     }
     Ok(())
+}
+
+/// What the header of a NRRD or MetaImage file says about its volume, before
+/// the `--spacing` flag and the defaults (spacing 1, origin 0) apply.
+#[derive(Clone, Debug)]
+pub struct HeaderVolume<'a> {
+    /// The header file as the user named it.
+    pub path: &'a str,
+    /// Human-readable format (`NRRD (detached, gzip)`, ...).
+    pub format: String,
+    /// Grid size.
+    pub dims: [usize; 3],
+    /// The header's spacing, if it gives one.
+    pub spacing: Option<[f64; 3]>,
+    /// The header's origin, if it gives one.
+    pub origin: Option<[f64; 3]>,
+    /// Sample type on disk.
+    pub dtype: Dtype,
+    /// Byte order on disk.
+    pub endian: Endian,
+    /// Values per grid vertex.
+    pub components: usize,
+}
+
+impl HeaderVolume<'_> {
+    /// The [`VolumeInfo`]: spacing from `flag_spacing` (the `--spacing` flag),
+    /// else the header, else 1, and it must be finite and positive (an input
+    /// error naming the file otherwise); origin from the header, else 0.
+    pub fn info(self, flag_spacing: Option<[f64; 3]>) -> Result<VolumeInfo> {
+        let spacing = flag_spacing.or(self.spacing).unwrap_or([1.0; 3]);
+        check_spacing(spacing).map_err(|m| Error::input(self.path, m))?;
+        Ok(VolumeInfo {
+            path: self.path.to_string(),
+            grid: Grid {
+                dims: self.dims,
+                spacing,
+                origin: self.origin.unwrap_or([0.0; 3]),
+            },
+            dtype: self.dtype,
+            endian: self.endian,
+            format: self.format,
+            components: self.components,
+        })
+    }
 }
 
 /// Opens the samples described by `spec` as a stream of z-slices for `info`.

@@ -14,12 +14,12 @@
 
 use super::bytes::{
     check_spacing, open_data, resolve_data_file, volume_bytes, Codec, DataFile, DataSpec,
-    OpenOptions, Skip,
+    HeaderVolume, OpenOptions, Skip,
 };
 use super::text::{
     line_text, parse_f64s, parse_triple, parse_usizes, read_prefix, Lines, HEADER_LIMIT,
 };
-use super::{Dtype, Endian, Grid, RawLayout, SliceSource, VolumeInfo};
+use super::{Dtype, Endian, RawLayout, SliceSource};
 use crate::error::{Error, Result};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -269,28 +269,24 @@ pub fn open_meta(
 ) -> Result<Box<dyn SliceSource>> {
     let (prefix, _) = read_prefix(Path::new(path), HEADER_LIMIT)?;
     let h = parse_meta_header(&prefix).map_err(|m| Error::input(path, m))?;
-    let spacing = layout.spacing.or(h.spacing).unwrap_or([1.0; 3]);
-    check_spacing(spacing).map_err(|m| Error::input(path, m))?;
-    let spec = data_spec(path, &h);
     let where_ = if h.data_file == MetaDataFile::Local {
         "attached"
     } else {
         "detached"
     };
     let enc = if h.compressed { "zlib" } else { "raw" };
-    let info = VolumeInfo {
-        path: path.to_string(),
-        grid: Grid {
-            dims: h.dims,
-            spacing,
-            origin: h.origin.unwrap_or([0.0; 3]),
-        },
+    let info = HeaderVolume {
+        path,
+        format: format!("MetaImage ({where_}, {enc})"),
+        dims: h.dims,
+        spacing: h.spacing,
+        origin: h.origin,
         dtype: h.dtype,
         endian: h.endian,
-        format: format!("MetaImage ({where_}, {enc})"),
         components: h.components,
-    };
-    open_data(info, &spec, opts)
+    }
+    .info(layout.spacing)?;
+    open_data(info, &data_spec(path, &h), opts)
 }
 
 /// Where the samples of header `h` (read from `path`) are. `HeaderSize` counts

@@ -15,13 +15,13 @@
 
 use super::bytes::{
     check_spacing, open_data, resolve_data_file, volume_bytes, Codec, DataFile, DataSpec,
-    OpenOptions, Skip,
+    HeaderVolume, OpenOptions, Skip,
 };
 use super::text::{
     escape_prefix, line_text, parse_f64s, parse_paren_vector, parse_usizes, read_prefix,
     split_vector_list, Lines, HEADER_LIMIT,
 };
-use super::{Dtype, Endian, Grid, RawLayout, SliceSource, VolumeInfo};
+use super::{Dtype, Endian, RawLayout, SliceSource};
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
@@ -410,25 +410,22 @@ pub fn open_nrrd(
     let (prefix, size) = read_prefix(p, HEADER_LIMIT)?;
     let h = parse_nrrd_header(&prefix).map_err(|m| Error::input(path, m))?;
     let (spec, where_) = data_spec(path, &h, prefix.len() as u64, size)?;
-    let spacing = layout.spacing.or(h.spacing).unwrap_or([1.0; 3]);
-    check_spacing(spacing).map_err(|m| Error::input(path, m))?;
     let enc = match spec.codec {
         Codec::Zstd => "zstd",
         Codec::Gzip => "gzip",
         _ => "raw",
     };
-    let info = VolumeInfo {
-        path: path.to_string(),
-        grid: Grid {
-            dims: h.dims,
-            spacing,
-            origin: h.origin.unwrap_or([0.0; 3]),
-        },
+    let info = HeaderVolume {
+        path,
+        format: format!("NRRD ({where_}, {enc})"),
+        dims: h.dims,
+        spacing: h.spacing,
+        origin: h.origin,
         dtype: h.dtype,
         endian: h.endian.unwrap_or_default(),
-        format: format!("NRRD ({where_}, {enc})"),
         components: h.components,
-    };
+    }
+    .info(layout.spacing)?;
     open_data(info, &spec, opts)
 }
 
