@@ -142,8 +142,13 @@ pub fn run(args: ExtractArgs) -> Result<()> {
     };
     let quiet = args.progress.quiet;
     if report.mesh.triangles == 0 && !quiet {
+        let why = if report.mesh.active_cubes > 0 {
+            "the isosurface only touches the grid boundary (no grid edge inside the volume crosses it)"
+        } else {
+            "no surface"
+        };
         eprintln!(
-            "crease: no surface at isovalue {} in {} (data range {}): wrote an empty mesh",
+            "crease: {why} at isovalue {} in {} (data range {}): wrote an empty mesh",
             params.iso,
             info.path,
             range_text(&report)
