@@ -51,6 +51,26 @@ fn unit_dist(a: [f64; 3], b: [f32; 3], spacing: [f64; 3]) -> f64 {
         .sqrt()
 }
 
+/// A closed, consistently oriented surface of a sphere-like solid: V − E + F = 2.
+fn assert_closed_sphere(m: &Mesh) {
+    assert!(is_closed_and_oriented(m), "closed, consistently oriented");
+    let e = 3 * m.tris.len() / 2;
+    assert_eq!(m.verts.len() as i64 - e as i64 + m.tris.len() as i64, 2);
+}
+
+/// The rotated, anisotropic, noisy stepped block several tests reconstruct.
+const NOISY_ROTATED_BLOCK: &[&str] = &[
+    "block",
+    "--dims",
+    "40,40,32",
+    "--spacing",
+    "1,1,1.5",
+    "--rotate",
+    "45,45,0",
+    "--noise",
+    "300",
+];
+
 fn dist(a: [f64; 3], b: [f32; 3]) -> f64 {
     (0..3)
         .map(|d| (a[d] - b[d] as f64).powi(2))
@@ -149,31 +169,14 @@ fn an_axis_aligned_box_gives_its_8_corners_and_a_closed_accurate_surface() {
 #[test]
 fn dmc_without_merging_is_a_closed_manifold() {
     let dir = tempfile::tempdir().unwrap();
-    let (vol, truth) = synth(
-        dir.path(),
-        "blk",
-        &[
-            "block",
-            "--dims",
-            "40,40,32",
-            "--spacing",
-            "1,1,1.5",
-            "--rotate",
-            "45,45,0",
-            "--noise",
-            "300",
-        ],
-    );
+    let (vol, truth) = synth(dir.path(), "blk", NOISY_ROTATED_BLOCK);
     let mesh = dir.path().join("blk.ply");
     assert!(extract(&vol, truth.isovalue, &mesh, &["--no-merge"])
         .status
         .success());
     let m = read_mesh(&mesh);
     assert!(!m.tris.is_empty());
-    assert!(is_closed_and_oriented(&m));
-    // Euler characteristic of a sphere-like solid: V − E + F = 2.
-    let e = 3 * m.tris.len() / 2;
-    assert_eq!(m.verts.len() as i64 - e as i64 + m.tris.len() as i64, 2);
+    assert_closed_sphere(&m);
 }
 
 #[test]
@@ -497,29 +500,13 @@ fn iso_auto_uses_iso50_on_files_and_is_refused_on_stdin() {
 #[test]
 fn marching_cubes_baseline_puts_vertices_on_grid_edges_and_closes() {
     let dir = tempfile::tempdir().unwrap();
-    let (vol, truth) = synth(
-        dir.path(),
-        "mc",
-        &[
-            "block",
-            "--dims",
-            "40,40,32",
-            "--spacing",
-            "1,1,1.5",
-            "--rotate",
-            "45,45,0",
-            "--noise",
-            "300",
-        ],
-    );
+    let (vol, truth) = synth(dir.path(), "mc", NOISY_ROTATED_BLOCK);
     let mesh = dir.path().join("mc.ply");
     assert!(extract(&vol, truth.isovalue, &mesh, &["--method", "mc"])
         .status
         .success());
     let m = read_mesh(&mesh);
-    assert!(is_closed_and_oriented(&m));
-    let e = 3 * m.tris.len() / 2;
-    assert_eq!(m.verts.len() as i64 - e as i64 + m.tris.len() as i64, 2);
+    assert_closed_sphere(&m);
     let spacing = [1.0f32, 1.0, 1.5];
     for (p, class) in &m.verts {
         assert_eq!(*class, 0);
