@@ -24,6 +24,7 @@ use crate::error::{Error, Result};
 use crate::grad::{GradParams, GradStats, GradientStage};
 use crate::mesh::{finalize, ChunkStore, FinalStats, MergeMap, MeshSink, QuadRecord, VertexRecord};
 use crate::progress::{Progress, ProgressMode};
+use crate::reach::BitPlane;
 use crate::sharp::select::{
     cube_key, select, SelectParams, SelectStats, SharpCandidate, SharpVertexTable,
 };
@@ -590,9 +591,13 @@ struct Pass1<'a> {
     grads: SliceWindow<[f32; 3]>,
     source: GradientSource<'a>,
     /// Per slab (ring): which vertices of a slice the slab's active cubes reach.
-    reach_maps: Vec<(usize, Vec<bool>)>,
+    reach_maps: Vec<(usize, BitPlane)>,
     /// Per slice (ring): sample ≥ iso.
-    above: Vec<(usize, Vec<bool>)>,
+    above: [(usize, BitPlane); 2],
+    /// Scratch: the active cubes of the slab being scanned.
+    active: BitPlane,
+    /// The lazy RELIABLEGRAD mask of the gradient slice being computed.
+    mask_bits: BitPlane,
     mask: Vec<bool>,
     next_grad: usize,
     next_slab: usize,
@@ -652,6 +657,7 @@ impl<'a> Pass1<'a> {
             None
         };
         let maps = (reach.hi - reach.lo + 2) as usize;
+        let plane = || BitPlane::new(grid.dims[0], grid.dims[1]);
         Ok(Pass1 {
             grid,
             params: params.clone(),
@@ -659,8 +665,10 @@ impl<'a> Pass1<'a> {
             scalars: SliceWindow::new(n, reach.scalar_capacity(), nz),
             grads: SliceWindow::new(n, reach.grad_capacity(), nz),
             source,
-            reach_maps: (0..maps).map(|_| (usize::MAX, vec![false; n])).collect(),
-            above: (0..2).map(|_| (usize::MAX, vec![false; n])).collect(),
+            reach_maps: (0..maps).map(|_| (usize::MAX, plane())).collect(),
+            above: [(usize::MAX, plane()), (usize::MAX, plane())],
+            active: plane(),
+            mask_bits: plane(),
             mask: vec![false; n],
             next_grad: 0,
             next_slab: 0,
@@ -696,9 +704,7 @@ impl<'a> Pass1<'a> {
         let iso = self.params.iso;
         let slot = z % 2;
         self.above[slot].0 = z;
-        for (a, &v) in self.above[slot].1.iter_mut().zip(data) {
-            *a = v >= iso;
-        }
+        self.above[slot].1.set_above(data, iso);
         if z >= 1 {
             self.compute_reach_map(z - 1);
         }
@@ -708,60 +714,12 @@ impl<'a> Pass1<'a> {
     /// Marks the vertices of a slice that the extended neighbourhoods of slab
     /// s's active cubes reach in x and y (offsets lo ..= hi from each cube).
     fn compute_reach_map(&mut self, s: usize) {
-        let [nx, ny, _] = self.grid.dims;
-        let (lo, hi) = (self.reach.lo, self.reach.hi);
-        let slot = s % self.reach_maps.len();
         let (a, b) = (&self.above[s % 2].1, &self.above[(s + 1) % 2].1);
-        // Active cubes of slab s, then dilated along x, then along y.
-        let mut active_rows = vec![false; ny];
-        let mut xdil = vec![false; nx * ny];
-        let mut act = vec![false; nx];
-        for cy in 0..ny - 1 {
-            let mut any = false;
-            for (cx, act_x) in act.iter_mut().enumerate().take(nx - 1) {
-                let i = cx + nx * cy;
-                let v = [
-                    a[i],
-                    a[i + 1],
-                    a[i + nx],
-                    a[i + nx + 1],
-                    b[i],
-                    b[i + 1],
-                    b[i + nx],
-                    b[i + nx + 1],
-                ];
-                let all = v.iter().all(|&x| x);
-                let none = v.iter().all(|&x| !x);
-                *act_x = !(all || none);
-                any |= *act_x;
-            }
-            if !any {
-                continue;
-            }
-            active_rows[cy] = true;
-            for (cx, &active) in act.iter().enumerate().take(nx - 1) {
-                if active {
-                    let x0 = (cx as i64 + lo).max(0) as usize;
-                    let x1 = ((cx as i64 + hi) as usize).min(nx - 1);
-                    xdil[nx * cy + x0..=nx * cy + x1].fill(true);
-                }
-            }
-        }
+        self.active.set_active_cubes(a, b);
+        let slot = s % self.reach_maps.len();
         let map = &mut self.reach_maps[slot];
         map.0 = s;
-        map.1.fill(false);
-        for cy in 0..ny - 1 {
-            if !active_rows[cy] {
-                continue;
-            }
-            let y0 = (cy as i64 + lo).max(0) as usize;
-            let y1 = ((cy as i64 + hi) as usize).min(ny - 1);
-            for y in y0..=y1 {
-                for x in 0..nx {
-                    map.1[x + nx * y] |= xdil[x + nx * cy];
-                }
-            }
-        }
+        map.1.set_reach(&self.active, self.reach.lo, self.reach.hi);
     }
 
     /// Runs every cube slab and gradient slice whose inputs are now available,
@@ -800,17 +758,17 @@ impl<'a> Pass1<'a> {
         // Lazy mask: OR of the reach maps of slabs g−hi ..= g−lo.
         let first = (g as i64 - self.reach.hi).max(0) as usize;
         let last = ((g as i64 - self.reach.lo) as usize).min(nz - 2);
-        self.mask.fill(false);
-        let mut any = false;
+        self.mask_bits.clear();
         for s in first..=last {
             let (sz, map) = &self.reach_maps[s % self.reach_maps.len()];
             debug_assert_eq!(*sz, s, "reach map of slab {s} missing");
             if *sz == s {
-                for (m, &r) in self.mask.iter_mut().zip(map) {
-                    *m |= r;
-                }
-                any |= map.iter().any(|&r| r);
+                self.mask_bits.or_with(map);
             }
+        }
+        let any = self.mask_bits.any();
+        if any {
+            self.mask_bits.to_bools(&mut self.mask);
         }
         // Marching cubes needs no gradients.
         let any = any && self.params.method != Method::Mc;

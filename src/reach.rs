@@ -1,0 +1,315 @@
+//! Where the surface is: which cubes of a slab are active and which grid
+//! vertices their extended neighbourhoods reach, so that RELIABLEGRAD and
+//! MERGESHARP work follows the surface instead of the volume (architecture §2,
+//! "compute them lazily there").
+//!
+//! Everything here is a [`BitPlane`]: one bit per vertex (or cube) of a slice,
+//! rows of 64-bit words. A slice is classified once ([`BitPlane::set_above`]);
+//! a slab's active cubes are a few ANDs, ORs and one-bit shifts of the rows of
+//! its two slices ([`BitPlane::set_active_cubes`]); the dilation by the
+//! neighbourhood's reach is a handful of word shifts per row
+//! ([`BitPlane::set_reach`]). The work is a few word operations per 64 vertices,
+//! so the scan of the volume away from the surface runs at memory speed.
+//!
+//! ```text
+//!  slice z   ──set_above──▶ A_z ─┐
+//!  slice z+1 ──set_above──▶ A_z+1┴─set_active_cubes──▶ cubes of slab z ──set_reach──▶ vertices reached
+//! ```
+
+/// One bit per grid vertex (or cube) of an `nx × ny` slice, x fastest.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BitPlane {
+    nx: usize,
+    ny: usize,
+    /// 64-bit words per row.
+    words: usize,
+    bits: Vec<u64>,
+}
+
+impl BitPlane {
+    /// An all-clear plane of `nx × ny` bits.
+    pub fn new(nx: usize, ny: usize) -> Self {
+        let words = nx.div_ceil(64).max(1);
+        BitPlane {
+            nx,
+            ny,
+            words,
+            bits: vec![0; words * ny],
+        }
+    }
+
+    /// Width and height in bits.
+    pub fn dims(&self) -> [usize; 2] {
+        [self.nx, self.ny]
+    }
+
+    /// The bit of (x, y).
+    pub fn get(&self, x: usize, y: usize) -> bool {
+        self.bits[y * self.words + x / 64] >> (x % 64) & 1 == 1
+    }
+
+    /// True if any bit is set.
+    pub fn any(&self) -> bool {
+        self.bits.iter().any(|&w| w != 0)
+    }
+
+    /// Number of set bits.
+    pub fn count(&self) -> u64 {
+        self.bits.iter().map(|w| w.count_ones() as u64).sum()
+    }
+
+    /// Clears every bit.
+    pub fn clear(&mut self) {
+        self.bits.fill(0);
+    }
+
+    /// The words of row y (bits past `nx` are 0).
+    pub fn row(&self, y: usize) -> &[u64] {
+        &self.bits[y * self.words..(y + 1) * self.words]
+    }
+
+    /// Sets this plane to `value ≥ iso` for the slice `values` (x fastest).
+    /// NaN counts as below, as in the DMC table.
+    pub fn set_above(&mut self, values: &[f32], iso: f32) {
+        debug_assert_eq!(values.len(), self.nx * self.ny);
+        for (row, out) in values
+            .chunks_exact(self.nx.max(1))
+            .zip(self.bits.chunks_exact_mut(self.words))
+        {
+            for (chunk, w) in row.chunks(64).zip(out.iter_mut()) {
+                let mut word = 0u64;
+                for (k, &v) in chunk.iter().enumerate() {
+                    word |= u64::from(v >= iso) << k;
+                }
+                *w = word;
+            }
+        }
+    }
+
+    /// Sets this plane (of cubes: bit (x, y) = the cube whose lowest corner is
+    /// (x, y)) to the active cubes of the slab between the slices classified in
+    /// `a` and `b`: some but not all of the 8 corners are above the isovalue.
+    /// The last column and row of cubes (no corners beyond them) stay clear.
+    pub fn set_active_cubes(&mut self, a: &BitPlane, b: &BitPlane) {
+        debug_assert_eq!(a.dims(), self.dims());
+        debug_assert_eq!(b.dims(), self.dims());
+        let last = self.last_word_mask(self.nx.saturating_sub(1));
+        self.bits.fill(0);
+        let w = self.words;
+        for y in 0..self.ny.saturating_sub(1) {
+            let rows = [a.row(y), a.row(y + 1), b.row(y), b.row(y + 1)];
+            let out = &mut self.bits[y * w..(y + 1) * w];
+            for (i, o) in out.iter_mut().enumerate() {
+                let (mut all, mut any) = (!0u64, 0u64);
+                for r in rows {
+                    let here = r[i];
+                    let next = (here >> 1) | r.get(i + 1).map_or(0, |n| n << 63);
+                    all &= here & next;
+                    any |= here | next;
+                }
+                *o = any & !all;
+            }
+            if let Some(o) = out.last_mut() {
+                *o &= last;
+            }
+        }
+    }
+
+    /// Sets this plane (of vertices) to the vertices (x, y) with an active cube
+    /// (cx, cy) of `cubes` such that x − cx and y − cy are both in `lo ..= hi`:
+    /// the vertices the extended neighbourhoods of those cubes reach in x and y.
+    pub fn set_reach(&mut self, cubes: &BitPlane, lo: i64, hi: i64) {
+        debug_assert_eq!(cubes.dims(), self.dims());
+        self.bits.fill(0);
+        let w = self.words;
+        let mut dilated = vec![0u64; w];
+        let last = self.last_word_mask(self.nx);
+        for cy in 0..cubes.ny {
+            let src = cubes.row(cy);
+            if src.iter().all(|&x| x == 0) {
+                continue;
+            }
+            dilated.fill(0);
+            for d in lo..=hi {
+                or_shifted(&mut dilated, src, d);
+            }
+            if let Some(o) = dilated.last_mut() {
+                *o &= last;
+            }
+            let y0 = (cy as i64 + lo).max(0);
+            let y1 = (cy as i64 + hi).min(self.ny as i64 - 1);
+            for y in y0..=y1 {
+                let row = &mut self.bits[y as usize * w..(y as usize + 1) * w];
+                for (o, &d) in row.iter_mut().zip(&dilated) {
+                    *o |= d;
+                }
+            }
+        }
+    }
+
+    /// ORs `other` into this plane.
+    pub fn or_with(&mut self, other: &BitPlane) {
+        debug_assert_eq!(other.dims(), self.dims());
+        for (a, &b) in self.bits.iter_mut().zip(&other.bits) {
+            *a |= b;
+        }
+    }
+
+    /// Writes the plane as one bool per bit (x fastest) into `out`.
+    pub fn to_bools(&self, out: &mut [bool]) {
+        debug_assert_eq!(out.len(), self.nx * self.ny);
+        out.fill(false);
+        for y in 0..self.ny {
+            for (i, &word) in self.row(y).iter().enumerate() {
+                let mut bits = word;
+                while bits != 0 {
+                    let x = i * 64 + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    out[x + self.nx * y] = true;
+                }
+            }
+        }
+    }
+
+    /// The mask of the valid bits of a row's last word when a row holds `n` bits.
+    fn last_word_mask(&self, n: usize) -> u64 {
+        let used = n.saturating_sub((self.words - 1) * 64);
+        match used {
+            0 => 0,
+            64.. => !0,
+            k => (1u64 << k) - 1,
+        }
+    }
+}
+
+/// ORs `src` shifted by `d` bits (bit x goes to x + d; bits leaving the row are
+/// dropped) into `dst`.
+fn or_shifted(dst: &mut [u64], src: &[u64], d: i64) {
+    let n = src.len() as i64;
+    let (words, bits) = (d.div_euclid(64), d.rem_euclid(64) as u32);
+    for i in 0..n {
+        // dst word i takes bits from src words i − words (low part) and i − words − 1.
+        let j = i - words;
+        let lo = if (0..n).contains(&j) {
+            src[j as usize]
+        } else {
+            0
+        };
+        let hi = if bits > 0 && (0..n).contains(&(j - 1)) {
+            src[(j - 1) as usize] >> (64 - bits)
+        } else {
+            0
+        };
+        dst[i as usize] |= (lo << bits) | hi;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small deterministic pseudo-random slice.
+    fn slice(nx: usize, ny: usize, seed: u64) -> Vec<f32> {
+        let mut s = seed;
+        (0..nx * ny)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                if (s >> 60) == 0 {
+                    f32::NAN
+                } else {
+                    ((s >> 33) % 100) as f32
+                }
+            })
+            .collect()
+    }
+
+    fn naive_active(a: &[f32], b: &[f32], nx: usize, ny: usize, iso: f32) -> Vec<bool> {
+        let mut out = vec![false; nx * ny];
+        for y in 0..ny.saturating_sub(1) {
+            for x in 0..nx.saturating_sub(1) {
+                let i = x + nx * y;
+                let c = [i, i + 1, i + nx, i + nx + 1];
+                let up: Vec<bool> = c.iter().flat_map(|&k| [a[k] >= iso, b[k] >= iso]).collect();
+                out[i] = up.iter().any(|&u| u) && !up.iter().all(|&u| u);
+            }
+        }
+        out
+    }
+
+    fn naive_reach(act: &[bool], nx: usize, ny: usize, lo: i64, hi: i64) -> Vec<bool> {
+        let mut out = vec![false; nx * ny];
+        for cy in 0..ny as i64 {
+            for cx in 0..nx as i64 {
+                if !act[(cx + nx as i64 * cy) as usize] {
+                    continue;
+                }
+                for y in (cy + lo).max(0)..=(cy + hi).min(ny as i64 - 1) {
+                    for x in (cx + lo).max(0)..=(cx + hi).min(nx as i64 - 1) {
+                        out[(x + nx as i64 * y) as usize] = true;
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    fn bools(p: &BitPlane) -> Vec<bool> {
+        let [nx, ny] = p.dims();
+        let mut v = vec![false; nx * ny];
+        p.to_bools(&mut v);
+        v
+    }
+
+    #[test]
+    fn active_cubes_and_reach_match_the_direct_definitions() {
+        for (nx, ny) in [(1, 1), (2, 2), (5, 3), (63, 4), (64, 5), (65, 7), (130, 9)] {
+            for seed in 0..4 {
+                let (a, b) = (slice(nx, ny, seed), slice(nx, ny, seed + 100));
+                let iso = 50.0 + seed as f32 * 20.0;
+                let (mut pa, mut pb) = (BitPlane::new(nx, ny), BitPlane::new(nx, ny));
+                pa.set_above(&a, iso);
+                pb.set_above(&b, iso);
+                for x in 0..nx {
+                    assert_eq!(pa.get(x, 0), a[x] >= iso);
+                }
+                let mut cubes = BitPlane::new(nx, ny);
+                cubes.set_active_cubes(&pa, &pb);
+                let want = naive_active(&a, &b, nx, ny, iso);
+                assert_eq!(bools(&cubes), want, "{nx}x{ny} seed {seed}");
+                for (lo, hi) in [(-3, 4), (0, 1), (-1, 1), (-70, 70)] {
+                    let mut reach = BitPlane::new(nx, ny);
+                    reach.set_reach(&cubes, lo, hi);
+                    assert_eq!(
+                        bools(&reach),
+                        naive_reach(&want, nx, ny, lo, hi),
+                        "{nx}x{ny} seed {seed} reach {lo}..{hi}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn uniform_slices_have_no_active_cubes() {
+        let (nx, ny) = (70, 3);
+        let mut a = BitPlane::new(nx, ny);
+        a.set_above(&vec![1.0; nx * ny], 0.5);
+        let mut cubes = BitPlane::new(nx, ny);
+        cubes.set_active_cubes(&a, &a);
+        assert!(!cubes.any());
+        assert_eq!(a.count(), (nx * ny) as u64);
+    }
+
+    #[test]
+    fn or_with_unites_planes() {
+        let mut a = BitPlane::new(100, 2);
+        let mut b = BitPlane::new(100, 2);
+        a.set_above(&(0..200).map(|i| (i % 3) as f32).collect::<Vec<_>>(), 2.0);
+        b.set_above(&(0..200).map(|i| (i % 5) as f32).collect::<Vec<_>>(), 4.0);
+        let (ca, cb) = (a.count(), b.count());
+        a.or_with(&b);
+        assert!(a.count() > ca.max(cb) && a.count() <= ca + cb);
+    }
+}
