@@ -72,6 +72,8 @@ pub struct ExtractParams {
     pub temp_dir: Option<PathBuf>,
     /// Progress display.
     pub progress: ProgressMode,
+    /// Bytes the run may use (`--memory-limit`); `None` = [`default_memory_limit`].
+    pub memory_limit: Option<u64>,
 }
 
 impl Default for ExtractParams {
@@ -86,7 +88,101 @@ impl Default for ExtractParams {
             threads: default_threads(),
             temp_dir: None,
             progress: ProgressMode::Auto,
+            memory_limit: None,
         }
+    }
+}
+
+/// Slices the reader thread keeps in flight: the full channel, the buffers
+/// handed back for reuse and the one being filled.
+const READER_FULL: usize = 2;
+const READER_SPARE: usize = 2;
+const READER_SLICES: usize = READER_FULL + READER_SPARE + 1;
+
+/// Memory of a run that does not depend on the volume: code, thread stacks and
+/// pools, allocator slack, the input's mapping window
+/// ([`MAP_WINDOW_BYTES`](crate::volume::bytes::MAP_WINDOW_BYTES)).
+pub const BASE_MEMORY_BYTES: u64 = (32 << 20) + crate::volume::bytes::MAP_WINDOW_BYTES as u64;
+
+/// The smallest default memory limit.
+pub const MIN_DEFAULT_MEMORY_LIMIT: u64 = 512 << 20;
+
+/// What one `extract` run needs in memory before it has seen any surface
+/// (architecture §2): the sliding windows, set by the slice size alone.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct MemoryPlan {
+    /// Vertices of one slice (nx·ny).
+    pub slice_vertices: u64,
+    /// Bytes per slice vertex of the windows: 4 per scalar slice (reader and
+    /// scalar window), 12 per gradient slice, 2 for the masks.
+    pub bytes_per_slice_vertex: u64,
+    /// The windows: `slice_vertices × bytes_per_slice_vertex`.
+    pub windows_bytes: u64,
+    /// Windows plus [`BASE_MEMORY_BYTES`].
+    pub total_bytes: u64,
+}
+
+/// The window memory of a run with `params` on `grid`.
+pub fn memory_plan(grid: &Grid, params: &ExtractParams) -> MemoryPlan {
+    let reach = Reach::new(params);
+    let scalar_slices = (reach.scalar_capacity() + READER_SLICES) as u64;
+    let grad_slices = if params.method == Method::Mc {
+        0
+    } else {
+        reach.grad_capacity() as u64
+    };
+    let per = 4 * scalar_slices + 12 * grad_slices + 2;
+    let n = grid.dims[0] as u64 * grid.dims[1] as u64;
+    let windows = n.saturating_mul(per);
+    MemoryPlan {
+        slice_vertices: n,
+        bytes_per_slice_vertex: per,
+        windows_bytes: windows,
+        total_bytes: windows.saturating_add(BASE_MEMORY_BYTES),
+    }
+}
+
+/// The memory limit when none is given: twice the plan's total, at least
+/// [`MIN_DEFAULT_MEMORY_LIMIT`]. What the windows leave over holds the
+/// sharp-vertex table, the merge map and the sharp-edge table (which spills).
+pub fn default_memory_limit(plan: &MemoryPlan) -> u64 {
+    plan.total_bytes
+        .saturating_mul(2)
+        .max(MIN_DEFAULT_MEMORY_LIMIT)
+}
+
+/// The limit in force and what the surface-sized tables may take of it; a
+/// usage error, naming the size needed, when the windows alone do not fit.
+fn check_memory(grid: &Grid, params: &ExtractParams) -> Result<(u64, u64)> {
+    let plan = memory_plan(grid, params);
+    let limit = params
+        .memory_limit
+        .unwrap_or_else(|| default_memory_limit(&plan));
+    if plan.total_bytes > limit {
+        return Err(Error::Usage(format!(
+            "--memory-limit {} is too small for {}x{} slices: the sliding windows need {} \
+             ({} bytes per slice voxel x {} + {} fixed); give at least {}",
+            format_bytes(limit),
+            grid.dims[0],
+            grid.dims[1],
+            format_bytes(plan.total_bytes),
+            plan.bytes_per_slice_vertex,
+            plan.slice_vertices,
+            format_bytes(BASE_MEMORY_BYTES),
+            format_bytes(plan.total_bytes.div_ceil(1 << 20) << 20),
+        )));
+    }
+    Ok((limit, limit - plan.total_bytes))
+}
+
+/// Bytes as the command line writes them (`300M`, `2.5G`).
+pub fn format_bytes(b: u64) -> String {
+    const G: f64 = (1u64 << 30) as f64;
+    const M: f64 = (1u64 << 20) as f64;
+    if b as f64 >= G {
+        format!("{:.1}G", b as f64 / G)
+    } else {
+        format!("{}M", (b as f64 / M).ceil() as u64)
     }
 }
 
@@ -164,6 +260,10 @@ pub struct ExtractReport {
     pub chunk_store_bytes: u64,
     /// Entries of the sharp-vertex table.
     pub sharp_table_entries: u64,
+    /// The memory limit in force (`--memory-limit` or its default).
+    pub memory_limit_bytes: u64,
+    /// What the sliding windows take of it ([`MemoryPlan::windows_bytes`]).
+    pub window_bytes: u64,
 }
 
 /// Slices read by the reader thread, with the time spent reading.
@@ -183,8 +283,8 @@ fn with_reader<T>(
     let info = src.info().clone();
     let n = info.grid.slice_len() * info.components;
     let nz = info.grid.dims[2];
-    let (full_tx, full_rx) = crossbeam_channel::bounded::<Result<ReadSlice>>(3);
-    let (empty_tx, empty_rx) = crossbeam_channel::bounded::<Vec<f32>>(6);
+    let (full_tx, full_rx) = crossbeam_channel::bounded::<Result<ReadSlice>>(READER_FULL);
+    let (empty_tx, empty_rx) = crossbeam_channel::bounded::<Vec<f32>>(READER_SPARE);
     std::thread::scope(|scope| {
         let reader = scope.spawn(move || {
             let mut busy = Duration::ZERO;
@@ -471,7 +571,11 @@ pub fn extract(
         Some(g) => Some(&mut **g),
         None => None,
     };
+    let (limit, table_budget) = check_memory(&grid, &run_params)?;
     let mut pass = Pass1::new(grid, &run_params, file)?;
+    pass.table_budget = table_budget;
+    pass.report.memory_limit_bytes = limit;
+    pass.report.window_bytes = memory_plan(&grid, &run_params).windows_bytes;
     let nz = grid.dims[2];
     let bar = Progress::new(params.progress, "pass 1", nz as u64, "slices");
     let ((), read) = with_reader(src, |next, give_back| {
@@ -492,23 +596,32 @@ pub fn extract(
     })?;
     bar.finish();
     pass.finish_near(nz.saturating_sub(2));
-    let mut report = pass.report;
+    // Only the store, the table and the near cubes outlive pass 1: the windows
+    // are freed before the final pass allocates its own.
+    let Pass1 {
+        store,
+        table,
+        near,
+        mut report,
+        ..
+    } = pass;
     report.timings_s.read = read;
 
     // Global selection (paper Section 5).
     let t_sel = Instant::now();
     let merge_map = if params.merge && params.method == Method::Mergesharp {
-        let selection = select(&pass.table, grid.dims, &params.select);
+        let selection = select(&table, grid.dims, &params.select);
         report.selection = selection.stats;
         report.mesh.selected = selection.selected.len() as u64;
-        build_merge_map(&pass.table, &selection, &pass.near)?
+        build_merge_map(&table, &selection, &near)?
     } else {
         MergeMap::new()
     };
     report.mesh.merged = merge_map.sources().count() as u64;
     report.timings_s.select = t_sel.elapsed().as_secs_f64();
-    report.sharp_table_entries = pass.table.len() as u64;
-    report.chunk_store_bytes = pass.store.stored_bytes();
+    report.sharp_table_entries = table.len() as u64;
+    report.chunk_store_bytes = store.stored_bytes();
+    drop((table, near));
 
     let t_fin = Instant::now();
     let mut counting = ClassCounter {
@@ -516,7 +629,7 @@ pub fn extract(
         edge: 0,
         corner: 0,
     };
-    let fin: FinalStats = finalize(&pass.store, &merge_map, &mut counting)?;
+    let fin: FinalStats = finalize(&store, &merge_map, &mut counting)?;
     report.mesh.vertices = fin.vertices;
     report.mesh.triangles = fin.triangles;
     report.mesh.degenerate_removed = fin.degenerate_removed;
@@ -621,6 +734,8 @@ struct Pass1<'a> {
     vertices: Vec<VertexRecord>,
     quads: Vec<QuadRecord>,
     results: Vec<Vec<CubeVertex>>,
+    /// Bytes the sharp-vertex table and the near-cube list may take.
+    table_budget: u64,
 }
 
 impl<'a> Pass1<'a> {
@@ -689,6 +804,7 @@ impl<'a> Pass1<'a> {
             vertices: Vec::new(),
             quads: Vec::new(),
             results: vec![Vec::new(); chunks],
+            table_budget: u64::MAX,
         })
     }
 
@@ -885,6 +1001,7 @@ impl<'a> Pass1<'a> {
         self.report.mesh.quads += self.quads.len() as u64;
         self.store.write_slab(c, &self.vertices, &self.quads)?;
         self.update_near(c, &near_cells);
+        self.check_table_budget(c)?;
         self.report.timings_s.positions += t0.elapsed().as_secs_f64();
         Ok(())
     }
@@ -1028,6 +1145,24 @@ impl<'a> Pass1<'a> {
                 .zip(positioners.par_iter_mut())
                 .try_for_each(|((chunk, out), pos)| work(pos, chunk, out))
         })
+    }
+
+    /// An error, not an unbounded allocation, when the surface-sized tables
+    /// outgrow what the memory limit leaves beside the windows.
+    fn check_table_budget(&self, c: usize) -> Result<()> {
+        let used = (self.table.len() * std::mem::size_of::<SharpCandidate>()
+            + self.near.len() * std::mem::size_of::<NearCube>()) as u64;
+        if used <= self.table_budget {
+            return Ok(());
+        }
+        Err(Error::Other(format!(
+            "the sharp-vertex table outgrew the memory limit at slice {c}: {} candidates and \
+             {} near cubes take {}, the limit leaves {} beside the windows; raise --memory-limit",
+            self.table.len(),
+            self.near.len(),
+            format_bytes(used),
+            format_bytes(self.table_budget)
+        )))
     }
 
     /// Remembers which cubes lie next to a sharp candidate, so the merge map

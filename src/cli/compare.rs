@@ -95,6 +95,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
             merge: true,
             threads: args.progress.threads(),
             temp_dir: None,
+            memory_limit: None,
             progress: if args.progress.quiet {
                 ProgressMode::Quiet
             } else {

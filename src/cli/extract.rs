@@ -99,6 +99,14 @@ pub struct ExtractArgs {
     /// Directory for the temporary chunk store [default: the system temp dir].
     #[arg(long)]
     pub temp_dir: Option<PathBuf>,
+    /// Memory the run may use, e.g. 300M or 2G. Refused up front, with the size
+    /// needed, when the sliding windows cannot fit: they take 170 bytes per voxel
+    /// of one slice (nx*ny; 74 with --method mc) plus 48 MiB. Default: twice
+    /// that, at least 512M. The rest holds the sharp-vertex table (the run stops
+    /// with a clear error if it outgrows it) and the sharp-edge table (which
+    /// spills to --temp-dir beyond half of what is left).
+    #[arg(long, value_parser = super::parse_size)]
+    pub memory_limit: Option<u64>,
     #[command(flatten)]
     pub progress: ProgressArgs,
 }
@@ -106,7 +114,10 @@ pub struct ExtractArgs {
 /// Runs `crease extract`.
 pub fn run(args: ExtractArgs) -> Result<()> {
     let params = build_params(&args)?;
-    let edge_params = edge_params(&args)?;
+    let edge_params = edge_params(&args)?.map(|p| SharpEdgeParams {
+        memory_budget: edge_budget(p.memory_budget, params.memory_limit),
+        ..p
+    });
     let truth = args.sharp.read_truth()?;
     let mut src = args.input.open()?;
     let info = src.info().clone();
@@ -167,6 +178,16 @@ pub fn run(args: ExtractArgs) -> Result<()> {
     Ok(())
 }
 
+/// The sharp-edge table's share of an explicit memory limit: half of what the
+/// fixed part leaves, never more than its own default nor less than 16 MiB.
+fn edge_budget(default: u64, limit: Option<u64>) -> u64 {
+    match limit {
+        Some(l) => (l.saturating_sub(crease::pipeline::BASE_MEMORY_BYTES) / 2)
+            .clamp(16 << 20, default.max(16 << 20)),
+        None => default,
+    }
+}
+
 /// FINDSHARP's parameters, checked before the long run; `None` when nothing
 /// asks for the sharp graph (no `--edges`, `--truth` or `--report`).
 fn edge_params(args: &ExtractArgs) -> Result<Option<SharpEdgeParams>> {
@@ -214,6 +235,7 @@ fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
         threads: args.progress.threads(),
         temp_dir: args.temp_dir.clone(),
         progress: args.progress.mode(),
+        memory_limit: args.memory_limit,
     })
 }
 
@@ -286,6 +308,10 @@ fn write_report(
         "timings_s": r.timings_s,
         "chunk_store_bytes": r.chunk_store_bytes,
         "sharp_table_entries": r.sharp_table_entries,
+        "memory": {
+            "limit_bytes": r.memory_limit_bytes,
+            "windows_bytes": r.window_bytes,
+        },
         "peak_rss_bytes": crease::sysinfo::peak_rss_bytes(),
     });
     let mut f = AtomicFile::create(path)?;

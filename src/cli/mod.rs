@@ -154,6 +154,35 @@ pub fn parse_endian(s: &str) -> std::result::Result<Endian, String> {
     }
 }
 
+/// A byte size: a number with an optional unit K, M, G or T (powers of 1024;
+/// `B`, `iB` suffixes and lower case accepted), e.g. `300M`, `1.5G`, `1000000`.
+pub fn parse_size(s: &str) -> std::result::Result<u64, String> {
+    let t = s.trim();
+    let lower = t.to_ascii_lowercase();
+    let body = lower
+        .strip_suffix("ib")
+        .or_else(|| lower.strip_suffix('b'))
+        .unwrap_or(&lower);
+    let (num, mult) = match body.chars().last() {
+        Some('k') => (&body[..body.len() - 1], 1u64 << 10),
+        Some('m') => (&body[..body.len() - 1], 1 << 20),
+        Some('g') => (&body[..body.len() - 1], 1 << 30),
+        Some('t') => (&body[..body.len() - 1], 1 << 40),
+        _ => (body, 1),
+    };
+    let v: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected a size such as 300M or 2G, got {t:?}"))?;
+    let bytes = v * mult as f64;
+    if !(bytes.is_finite() && bytes >= 1.0 && bytes < u64::MAX as f64) {
+        return Err(format!(
+            "expected a positive size such as 300M or 2G, got {t:?}"
+        ));
+    }
+    Ok(bytes as u64)
+}
+
 /// A usage error (exit code 2).
 pub fn usage(msg: impl Into<String>) -> Error {
     Error::Usage(msg.into())

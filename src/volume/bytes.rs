@@ -29,7 +29,7 @@ use std::path::{Path, PathBuf};
 
 /// The most bytes of a file mapped at one time (a window holds whole slices; a
 /// single slice larger than this is mapped alone).
-pub const MAP_WINDOW_BYTES: usize = 64 << 20;
+pub const MAP_WINDOW_BYTES: usize = 16 << 20;
 
 /// Capacity of the buffered reader under the decoders.
 const STREAM_BUFFER_BYTES: usize = 1 << 20;
