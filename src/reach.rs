@@ -271,8 +271,8 @@ mod tests {
                 let (mut pa, mut pb) = (BitPlane::new(nx, ny), BitPlane::new(nx, ny));
                 pa.set_above(&a, iso);
                 pb.set_above(&b, iso);
-                for x in 0..nx {
-                    assert_eq!(pa.get(x, 0), a[x] >= iso);
+                for (x, &v) in a.iter().enumerate().take(nx) {
+                    assert_eq!(pa.get(x, 0), v >= iso);
                 }
                 let mut cubes = BitPlane::new(nx, ny);
                 cubes.set_active_cubes(&pa, &pb);
