@@ -262,8 +262,23 @@ pub struct ExtractReport {
     pub sharp_table_entries: u64,
     /// The memory limit in force (`--memory-limit` or its default).
     pub memory_limit_bytes: u64,
+    /// The process's peak RSS at the end of each stage (peaks only grow, so a
+    /// stage's own need shows as the step from the stage before).
+    pub peak_rss_after: StageRss,
     /// What the sliding windows take of it ([`MemoryPlan::windows_bytes`]).
     pub window_bytes: u64,
+}
+
+/// Peak resident memory (bytes) at the end of pass 1, the selection and the
+/// final pass (`peak_rss_by_stage_bytes` in the report).
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct StageRss {
+    /// Reading, RELIABLEGRAD, DMC and positions.
+    pub pass1: u64,
+    /// Global selection and the merge map.
+    pub select: u64,
+    /// Merging, triangulation and writing (and sharp edges, if asked for).
+    pub merge_write: u64,
 }
 
 /// Slices read by the reader thread, with the time spent reading.
@@ -606,6 +621,7 @@ pub fn extract(
         ..
     } = pass;
     report.timings_s.read = read;
+    report.peak_rss_after.pass1 = crate::sysinfo::peak_rss_bytes();
 
     // Global selection (paper Section 5).
     let t_sel = Instant::now();
@@ -619,6 +635,7 @@ pub fn extract(
     };
     report.mesh.merged = merge_map.sources().count() as u64;
     report.timings_s.select = t_sel.elapsed().as_secs_f64();
+    report.peak_rss_after.select = crate::sysinfo::peak_rss_bytes();
     report.sharp_table_entries = table.len() as u64;
     report.chunk_store_bytes = store.stored_bytes();
     drop((table, near));
@@ -637,6 +654,7 @@ pub fn extract(
     report.mesh.sharp_edge_vertices = counting.edge;
     report.mesh.sharp_corner_vertices = counting.corner;
     report.timings_s.merge_write = t_fin.elapsed().as_secs_f64();
+    report.peak_rss_after.merge_write = crate::sysinfo::peak_rss_bytes();
     report.timings_s.total = t_all.elapsed().as_secs_f64();
     Ok(report)
 }

@@ -313,6 +313,7 @@ fn write_report(
             "windows_bytes": r.window_bytes,
         },
         "peak_rss_bytes": crease::sysinfo::peak_rss_bytes(),
+        "peak_rss_by_stage_bytes": r.peak_rss_after,
     });
     let mut f = AtomicFile::create(path)?;
     let text = serde_json::to_string_pretty(&value).map_err(|e| Error::Other(e.to_string()))?;

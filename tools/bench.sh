@@ -1,0 +1,121 @@
+#!/usr/bin/env bash
+# crease extract benchmarks (issue 6), not run in CI.
+#
+# For each volume: wall seconds (median of RUNS, default 5), M voxels/s, active
+# cubes/s, peak RSS and per-stage times of `crease extract` (RELIABLEGRAD +
+# MERGESHARP, paper defaults) with 1 and 2 threads, input from a file in the page
+# cache, mesh to a temp dir; and, when the `vtk` Python wheel is installed
+# (pip install vtk), vtkFlyingEdges3D (tools/flying_edges.py) on the same file with
+# the same thread count in the same run, as a ratio (crease / FlyingEdges; both
+# include reading the file).
+# Volumes: synth box 256^3; synth block 512^3 in the 45x45 pose, spacing 1,1,1.5,
+# noise +-300; the engine scan from ../shared/data/engine_crop when present.
+#
+# tools/bench.sh --memory adds the memory table instead: peak RSS per stage for a
+# 1024^3 u16 volume from a file and from stdin, a 2048x2048x256 one from stdin,
+# and (with --memory-8g) a 2048^3 u8 volume (8 G voxels) streamed from stdin.
+#
+# Usage: tools/bench.sh [RUNS] | tools/bench.sh --memory [--memory-8g]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release -q
+BIN=$(realpath "${CARGO_TARGET_DIR:-target}/release/crease")
+DIR=$(mktemp -d "${TMPDIR:-/tmp}/crease-bench.XXXXXX")
+trap 'rm -rf "$DIR"' EXIT
+
+# One report line: name, threads, runs' reports -> a markdown row.
+row() {
+  python3 - "$@" <<'PY'
+import json, sys, statistics
+name, t, fe, *files = sys.argv[1:]
+rs = [json.load(open(f)) for f in files]
+med = lambda f: statistics.median(f(r) for r in rs)
+wall = med(lambda r: r["timings_s"]["total"])
+dims = rs[0]["input"]["dims"]; vox = dims[0] * dims[1] * dims[2]
+cubes = rs[0]["mesh"]["active_cubes"]
+rss = max(r["peak_rss_bytes"] for r in rs) / 2**20
+st = " / ".join(f'{med(lambda r: r["timings_s"][k]):.2f}' for k in
+                ["read", "gradients", "positions", "select", "merge_write"])
+fe_txt = "-"
+if fe != "-":
+    f = json.loads(fe)
+    fe_txt = f'{f["total_s"]:.2f} s ({wall / f["total_s"]:.1f}x)'
+print(f"| {name} | {t} | {wall:.2f} | {vox / wall / 1e6:.1f} | {cubes} | {cubes / wall / 1e6:.2f} "
+      f"| {rss:.0f} | {st} | {fe_txt} |")
+PY
+}
+
+speed() {
+  local runs=$1
+  "$BIN" synth box --dims 256,256,256 --rotate 20,30,40 -o "$DIR/box.nhdr" 2>/dev/null
+  "$BIN" synth block --dims 512,512,512 --spacing 1,1,1.5 --rotate 45,45,0 --noise 300 \
+    -o "$DIR/block.nhdr" 2>/dev/null
+  local vols=("$DIR/box.nhdr 256^3-box 15500" "$DIR/block.nhdr 512^3-block-45x45 15500")
+  local engine=../shared/data/engine_crop/engine_crop_149x208x110_uint8.nhdr
+  if [ -f "$engine" ]; then
+    local iso
+    iso=$("$BIN" info "$engine" --json | python3 -c 'import json,sys; print(json.load(sys.stdin)["iso50"])')
+    vols+=("$(realpath "$engine") engine $iso")
+  fi
+  local have_vtk=0
+  python3 -c 'import vtk' 2>/dev/null && have_vtk=1
+  [ $have_vtk = 1 ] || echo "(vtk wheel not installed: no vtkFlyingEdges3D column; pip install vtk)" >&2
+  echo "| volume | threads | wall s (median of $runs) | M voxels/s | active cubes | M active cubes/s | peak RSS MiB | read / gradients / positions / select / merge+write s | vtkFlyingEdges3D s (ratio) |"
+  echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+  for v in "${vols[@]}"; do
+    set -- $v
+    local f=$1 name=$2 iso=$3
+    cat "$f" "${f%.nhdr}.raw" > /dev/null 2>&1 || true   # into the page cache
+    for t in 1 2; do
+      local files=()
+      for r in $(seq "$runs"); do
+        "$BIN" extract "$f" --iso "$iso" -o "$DIR/m.ply" --threads $t --quiet --report "$DIR/r$r.json"
+        files+=("$DIR/r$r.json")
+      done
+      local fe="-"
+      [ $have_vtk = 1 ] && fe=$(python3 tools/flying_edges.py "$f" "$iso" $t "$runs")
+      row "$name" $t "$fe" "${files[@]}"
+    done
+  done
+}
+
+# Peak RSS per stage: pass 1 / selection / final pass, MiB.
+mem_row() {
+  python3 - "$@" <<'PY'
+import json, sys
+name, f, secs = sys.argv[1:]
+r = json.load(open(f))
+s = r["peak_rss_by_stage_bytes"]
+mib = lambda b: f"{b / 2**20:.0f}"
+print(f'| {name} | {mib(s["pass1"])} | {mib(s["select"])} | {mib(s["merge_write"])} '
+      f'| {mib(r["memory"]["windows_bytes"])} | {r["mesh"]["triangles"]} | {float(secs):.1f} |')
+PY
+}
+
+timed() { local t0; t0=$(date +%s.%N); "$@"; python3 -c "import sys; print($(date +%s.%N) - $t0)"; }
+
+memory() {
+  echo "| volume | pass 1 peak MiB | after selection MiB | after final pass MiB | windows MiB (plan) | triangles | wall s |"
+  echo "| --- | --- | --- | --- | --- | --- | --- |"
+  "$BIN" synth box --dims 1024,1024,1024 --rotate 10,20,30 -o "$DIR/k.nhdr" 2>/dev/null
+  s=$(timed "$BIN" extract "$DIR/k.nhdr" --iso 15500 -o "$DIR/m.ply" --quiet --report "$DIR/r.json" | tail -1)
+  mem_row "1024^3 u16 box, file" "$DIR/r.json" "$s"
+  rm -f "$DIR/k.raw"
+  s=$(timed bash -c "'$BIN' synth box --dims 1024,1024,1024 --rotate 10,20,30 -o - 2>/dev/null |
+      '$BIN' extract - --dims 1024,1024,1024 --dtype u16 --iso 15500 -o '$DIR/m.ply' --quiet --report '$DIR/r.json'" | tail -1)
+  mem_row "1024^3 u16 box, stdin" "$DIR/r.json" "$s"
+  s=$(timed bash -c "'$BIN' synth block --dims 2048,2048,256 --rotate 45,45,0 -o - 2>/dev/null |
+      '$BIN' extract - --dims 2048,2048,256 --dtype u16 --iso 15500 -o '$DIR/m.ply' --quiet --report '$DIR/r.json'" | tail -1)
+  mem_row "2048x2048x256 u16 block, stdin" "$DIR/r.json" "$s"
+  if [ "${1:-}" = --memory-8g ]; then
+    s=$(timed bash -c "'$BIN' synth box --dims 2048,2048,2048 --dtype u8 --rotate 10,20,30 -o - 2>/dev/null |
+        '$BIN' extract - --dims 2048,2048,2048 --dtype u8 --iso 127.5 -o '$DIR/m.ply' --quiet --report '$DIR/r.json'" | tail -1)
+    mem_row "2048^3 u8 box (8 G voxels), stdin" "$DIR/r.json" "$s"
+  fi
+}
+
+if [ "${1:-}" = --memory ]; then
+  memory "${2:-}"
+else
+  speed "${1:-5}"
+fi
