@@ -28,7 +28,9 @@ use crate::reach::BitPlane;
 use crate::sharp::select::{
     cube_key, select, SelectParams, SelectStats, SharpCandidate, SharpVertexTable,
 };
-use crate::sharp::{CubeVertex, GradientSet, GridSamples, PositionParams, Positioner};
+use crate::sharp::{
+    CubeVertex, GradientSet, GridSamples, PositionParams, Positioner, RowBits, SlicePlanes,
+};
 use crate::volume::{Grid, SliceSource, SliceWindow, VolumeWriter};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -458,6 +460,12 @@ struct WindowSamples<'a> {
     dims: [usize; 3],
     scalars: &'a SliceWindow<f32>,
     gradients: &'a SliceWindow<[f32; 3]>,
+    /// Ring of (slice z, sample ≥ iso) planes covering the scalar window.
+    above: &'a [(usize, BitPlane)],
+    /// Ring of (slice z, usable gradient) planes covering the gradient window.
+    usable: &'a [(usize, BitPlane)],
+    /// The isovalue `above` was classified with.
+    iso: f32,
 }
 
 impl WindowSamples<'_> {
@@ -475,6 +483,28 @@ impl WindowSamples<'_> {
 }
 
 impl GridSamples for WindowSamples<'_> {
+    fn bit_planes(&self, z: i64, iso: f32) -> Option<SlicePlanes<'_>> {
+        if z < 0 || z as usize >= self.dims[2] || iso.to_bits() != self.iso.to_bits() {
+            return None;
+        }
+        let z = z as usize;
+        let above = &self.above[z % self.above.len()];
+        let usable = &self.usable[z % self.usable.len()];
+        (above.0 == z && usable.0 == z).then_some(SlicePlanes {
+            above: &above.1,
+            usable: &usable.1,
+        })
+    }
+
+    fn row_bits(&self, start: [i64; 3], n: usize, iso: f32) -> RowBits {
+        let (y, ny) = (start[1], self.dims[1] as i64);
+        match self.bit_planes(start[2], iso) {
+            Some(p) if (0..ny).contains(&y) => p.row_bits(start[0], y as usize, n),
+            Some(_) => RowBits::default(),
+            None => default_row_bits(self, start, n, iso),
+        }
+    }
+
     fn scalar(&self, v: [i64; 3]) -> Option<f32> {
         let (z, i) = self.index(v)?;
         self.scalars.get(z).map(|s| s[i])
@@ -513,6 +543,23 @@ impl GridSamples for WindowSamples<'_> {
         };
         ones << off
     }
+}
+
+/// The trait's own row classification, for when the planes do not apply.
+fn default_row_bits(s: &WindowSamples<'_>, start: [i64; 3], n: usize, iso: f32) -> RowBits {
+    struct Plain<'b, 'a>(&'b WindowSamples<'a>);
+    impl GridSamples for Plain<'_, '_> {
+        fn scalar(&self, v: [i64; 3]) -> Option<f32> {
+            self.0.scalar(v)
+        }
+        fn gradient(&self, v: [i64; 3]) -> Option<[f32; 3]> {
+            self.0.gradient(v)
+        }
+        fn row(&self, start: [i64; 3], sc: &mut [f32], g: &mut [[f32; 3]]) -> u32 {
+            self.0.row(start, sc, g)
+        }
+    }
+    Plain(s).row_bits(start, n, iso)
 }
 
 /// Per-slab bookkeeping kept for the next slab and for the merge map.
@@ -723,8 +770,10 @@ struct Pass1<'a> {
     source: GradientSource<'a>,
     /// Per slab (ring): which vertices of a slice the slab's active cubes reach.
     reach_maps: Vec<(usize, BitPlane)>,
-    /// Per slice (ring): sample ≥ iso.
-    above: [(usize, BitPlane); 2],
+    /// Per scalar slice in the window (ring): sample ≥ iso.
+    above: Vec<(usize, BitPlane)>,
+    /// Per gradient slice in the window (ring): the gradient is usable.
+    usable: Vec<(usize, BitPlane)>,
     /// Scratch: the active cubes of the slab being scanned.
     active: BitPlane,
     /// The lazy RELIABLEGRAD mask of the gradient slice being computed.
@@ -799,7 +848,12 @@ impl<'a> Pass1<'a> {
             grads: SliceWindow::new(n, reach.grad_capacity(), nz),
             source,
             reach_maps: (0..maps).map(|_| (usize::MAX, plane())).collect(),
-            above: [(usize::MAX, plane()), (usize::MAX, plane())],
+            above: (0..reach.scalar_capacity())
+                .map(|_| (usize::MAX, plane()))
+                .collect(),
+            usable: (0..reach.grad_capacity())
+                .map(|_| (usize::MAX, plane()))
+                .collect(),
             active: plane(),
             mask_bits: plane(),
             mask: vec![false; n],
@@ -836,7 +890,7 @@ impl<'a> Pass1<'a> {
         self.scalars.push(data);
         self.loaded += 1;
         let iso = self.params.iso;
-        let slot = z % 2;
+        let slot = z % self.above.len();
         self.above[slot].0 = z;
         self.above[slot].1.set_above(data, iso);
         if z >= 1 {
@@ -848,7 +902,8 @@ impl<'a> Pass1<'a> {
     /// Marks the vertices of a slice that the extended neighbourhoods of slab
     /// s's active cubes reach in x and y (offsets lo ..= hi from each cube).
     fn compute_reach_map(&mut self, s: usize) {
-        let (a, b) = (&self.above[s % 2].1, &self.above[(s + 1) % 2].1);
+        let ring = self.above.len();
+        let (a, b) = (&self.above[s % ring].1, &self.above[(s + 1) % ring].1);
         self.active.set_active_cubes(a, b);
         let slot = s % self.reach_maps.len();
         let map = &mut self.reach_maps[slot];
@@ -929,6 +984,11 @@ impl<'a> Pass1<'a> {
             }
         };
         result?;
+        if let Some(slice) = self.grads.get(g as isize) {
+            let slot = g % self.usable.len();
+            self.usable[slot].0 = g;
+            self.usable[slot].1.set_usable(slice);
+        }
         self.report.timings_s.gradients += t0.elapsed().as_secs_f64();
         Ok(())
     }
@@ -1118,6 +1178,9 @@ impl<'a> Pass1<'a> {
             dims: self.grid.dims,
             scalars: &self.scalars,
             gradients: &self.grads,
+            above: &self.above,
+            usable: &self.usable,
+            iso: self.params.iso,
         };
         let dc = self.params.method == Method::Dc;
         let work = |pos: &mut Positioner,

@@ -86,6 +86,43 @@ impl BitPlane {
         }
     }
 
+    /// Sets this plane to "the gradient is usable" (finite and not (0,0,0)) for
+    /// the gradient slice `grads` (x fastest): which vertices give a plane.
+    pub fn set_usable(&mut self, grads: &[[f32; 3]]) {
+        debug_assert_eq!(grads.len(), self.nx * self.ny);
+        for (row, out) in grads
+            .chunks_exact(self.nx.max(1))
+            .zip(self.bits.chunks_exact_mut(self.words))
+        {
+            for (chunk, w) in row.chunks(64).zip(out.iter_mut()) {
+                let mut word = 0u64;
+                for (k, g) in chunk.iter().enumerate() {
+                    let ok = g.iter().all(|c| c.is_finite()) && g.iter().any(|&c| c != 0.0);
+                    word |= u64::from(ok) << k;
+                }
+                *w = word;
+            }
+        }
+    }
+
+    /// Bits x0 .. x0 + n (n ≤ 32) of row y as bit 0 .. n of the result; bits
+    /// off the plane (x < 0 or x ≥ nx) are 0.
+    pub fn bits(&self, y: usize, x0: i64, n: usize) -> u32 {
+        let row = self.row(y);
+        let word = |i: i64| -> u64 {
+            if i < 0 || i as usize >= row.len() {
+                0
+            } else {
+                row[i as usize]
+            }
+        };
+        let (w, b) = (x0.div_euclid(64), x0.rem_euclid(64) as u32);
+        let lo = word(w) >> b;
+        let hi = if b > 0 { word(w + 1) << (64 - b) } else { 0 };
+        let mask = if n >= 32 { u32::MAX } else { (1u32 << n) - 1 };
+        ((lo | hi) as u32) & mask
+    }
+
     /// Sets this plane (of cubes: bit (x, y) = the cube whose lowest corner is
     /// (x, y)) to the active cubes of the slab between the slices classified in
     /// `a` and `b`: some but not all of the 8 corners are above the isovalue.
@@ -288,6 +325,36 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    #[test]
+    fn bit_runs_and_usable_gradients() {
+        let (nx, ny) = (130, 3);
+        let vals = slice(nx, ny, 9);
+        let mut p = BitPlane::new(nx, ny);
+        p.set_above(&vals, 50.0);
+        for y in 0..ny {
+            for x0 in [-40i64, -3, 0, 1, 60, 63, 64, 100, 125, 129, 131] {
+                let got = p.bits(y, x0, 8);
+                for i in 0..8 {
+                    let x = x0 + i;
+                    let want = (0..nx as i64).contains(&x) && p.get(x as usize, y);
+                    assert_eq!(got >> i & 1 == 1, want, "y {y} x0 {x0} bit {i}");
+                }
+            }
+        }
+        let grads: Vec<[f32; 3]> = (0..nx * ny)
+            .map(|i| match i % 4 {
+                0 => [0.0; 3],
+                1 => [f32::NAN, 1.0, 0.0],
+                _ => [0.0, 0.0, -(i as f32)],
+            })
+            .collect();
+        let mut u = BitPlane::new(nx, ny);
+        u.set_usable(&grads);
+        for (i, g) in grads.iter().enumerate() {
+            assert_eq!(u.get(i % nx, i / nx), i % 4 >= 2, "{g:?}");
         }
     }
 

@@ -74,6 +74,81 @@ pub trait GridSamples {
         }
         on
     }
+
+    /// The classification of the run of `n` (≤ 32) vertices from `start` along
+    /// +x, one bit per vertex: on the grid, below `iso` (NaN is below), with a
+    /// usable gradient (finite, not (0,0,0)). The extended neighbourhood needs
+    /// only these bits for its whole subgrid, and values for a few vertices;
+    /// sources that keep such bit planes should override this default, which
+    /// reads the values through [`GridSamples::row`].
+    fn row_bits(&self, start: [i64; 3], n: usize, iso: f32) -> RowBits {
+        let n = n.min(32);
+        let mut scalars = [0f32; 32];
+        let mut grads = [[0f32; 3]; 32];
+        let on = self.row(start, &mut scalars[..n], &mut grads[..n]);
+        let mut bits = RowBits {
+            on,
+            ..RowBits::default()
+        };
+        for x in (0..n).filter(|&x| on >> x & 1 == 1) {
+            bits.below |= u32::from(neighbourhood::is_below(scalars[x], iso)) << x;
+            bits.usable |= u32::from(neighbourhood::usable(grads[x])) << x;
+        }
+        bits
+    }
+
+    /// Bit planes classifying slice `z` for `iso`, if the source keeps them
+    /// (then [`GridSamples::row_bits`] must agree with them); `None` by default.
+    fn bit_planes(&self, _z: i64, _iso: f32) -> Option<SlicePlanes<'_>> {
+        None
+    }
+}
+
+/// A whole slice's classification as bit planes (see [`GridSamples::bit_planes`]).
+#[derive(Clone, Copy, Debug)]
+pub struct SlicePlanes<'a> {
+    /// Sample ≥ the isovalue (NaN is not).
+    pub above: &'a crate::reach::BitPlane,
+    /// The gradient is usable.
+    pub usable: &'a crate::reach::BitPlane,
+}
+
+impl SlicePlanes<'_> {
+    /// [`RowBits`] of the run of `n` (≤ 32) vertices from (x0, y) of this slice;
+    /// `y` must be on the slice.
+    pub fn row_bits(&self, x0: i64, y: usize, n: usize) -> RowBits {
+        let nx = self.above.dims()[0] as i64;
+        let n = n.min(32);
+        let first = (-x0).clamp(0, n as i64) as u32;
+        let last = (nx - x0).clamp(0, n as i64) as u32;
+        let on = low_bits(last) & !low_bits(first);
+        RowBits {
+            on,
+            below: on & !self.above.bits(y, x0, n),
+            usable: on & self.usable.bits(y, x0, n),
+        }
+    }
+}
+
+/// The lowest `k` (≤ 32) bits set.
+fn low_bits(k: u32) -> u32 {
+    if k >= 32 {
+        u32::MAX
+    } else {
+        (1u32 << k) - 1
+    }
+}
+
+/// One subgrid row's classification ([`GridSamples::row_bits`]): bit i is the
+/// vertex `start + (i, 0, 0)`; `below` and `usable` are only set where `on` is.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RowBits {
+    /// On the grid.
+    pub on: u32,
+    /// Below the isovalue (NaN counts as below).
+    pub below: u32,
+    /// With a usable gradient.
+    pub usable: u32,
 }
 
 impl<T: GridSamples + ?Sized> GridSamples for &T {
@@ -87,6 +162,14 @@ impl<T: GridSamples + ?Sized> GridSamples for &T {
 
     fn row(&self, start: [i64; 3], scalars: &mut [f32], gradients: &mut [[f32; 3]]) -> u32 {
         (**self).row(start, scalars, gradients)
+    }
+
+    fn row_bits(&self, start: [i64; 3], n: usize, iso: f32) -> RowBits {
+        (**self).row_bits(start, n, iso)
+    }
+
+    fn bit_planes(&self, z: i64, iso: f32) -> Option<SlicePlanes<'_>> {
+        (**self).bit_planes(z, iso)
     }
 }
 

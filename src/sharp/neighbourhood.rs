@@ -44,7 +44,7 @@
 //! every side, so no neighbour lookup needs a bounds test. Everything lives in
 //! fixed-size buffers inside the selector: nothing is allocated per cube.
 
-use super::{subgrid_offsets, GradientSet, GridSamples};
+use super::{subgrid_offsets, GradientSet, GridSamples, RowBits};
 use crate::dmc::CORNER_OFFSETS;
 use crate::error::{Error, Result};
 use crate::volume::Grid;
@@ -119,10 +119,6 @@ struct RowMasks {
     passable: [u32; MAX_ROWS],
     /// G′.
     component: [u32; MAX_ROWS],
-    /// Scalars of the subgrid, row r at `r·16 ..`.
-    scalars: [f32; MAX_ROWS * MAX_MERGE_SUBGRID],
-    /// World gradients of the subgrid, laid out like `scalars`.
-    gradients: [[f32; 3]; MAX_ROWS * MAX_MERGE_SUBGRID],
 }
 
 impl RowMasks {
@@ -133,8 +129,6 @@ impl RowMasks {
             usable: [0; MAX_ROWS],
             passable: [0; MAX_ROWS],
             component: [0; MAX_ROWS],
-            scalars: [0.0; MAX_ROWS * MAX_MERGE_SUBGRID],
-            gradients: [[0.0; 3]; MAX_ROWS * MAX_MERGE_SUBGRID],
         })
     }
 }
@@ -267,11 +261,13 @@ impl GradientSelector {
                 while bits != 0 {
                     let x = bits.trailing_zeros() as usize;
                     bits &= bits - 1;
-                    let at = r * MAX_MERGE_SUBGRID + x;
-                    let (s, g) = (self.masks.scalars[at], self.masks.gradients[at]);
                     let v = [base[0] + x as i64, base[1] + y as i64, base[2] + z as i64];
+                    // On the grid with a usable gradient, by the masks.
+                    let (Some(s), Some(g)) = (samples.scalar(v), samples.gradient(v)) else {
+                        continue;
+                    };
                     if boxed.meets_plane(v, s, g, iso) {
-                        let crossing = self.crossing(grid, r, x, v, iso);
+                        let crossing = self.crossing(samples, grid, r, x, v, (s, g), iso);
                         self.selected.push(SelectedGradient {
                             vertex: v,
                             scalar: s,
@@ -290,10 +286,18 @@ impl GradientSelector {
     /// The mean isovalue crossing of the bipolar edges from subgrid vertex
     /// (x, row r) = grid vertex `v` to its on-grid subgrid neighbours, skipping
     /// edges into a different smooth piece (a known gradient > 20° away).
-    fn crossing(&self, grid: &Grid, r: usize, x: usize, v: [i64; 3], iso: f32) -> Option<[f64; 3]> {
+    #[allow(clippy::too_many_arguments)]
+    fn crossing<S: GridSamples + ?Sized>(
+        &self,
+        samples: &S,
+        grid: &Grid,
+        r: usize,
+        x: usize,
+        v: [i64; 3],
+        (s, g): (f32, [f32; 3]),
+        iso: f32,
+    ) -> Option<[f64; 3]> {
         let m = &*self.masks;
-        let at = r * MAX_MERGE_SUBGRID + x;
-        let (s, g) = (m.scalars[at], m.gradients[at]);
         let above = !is_below(s, iso);
         let pv = grid.world(v.map(|c| c as f64));
         let mut sum = [0.0f64; 3];
@@ -313,17 +317,19 @@ impl GradientSelector {
                 continue;
             }
             let (nr, nx) = (nr as usize, nx as usize);
-            if m.on_grid[nr] & (1 << nx) == 0 {
+            // Bipolar: on the grid, on the other side (by the masks).
+            if m.on_grid[nr] & (1 << nx) == 0 || (m.below[nr] >> nx & 1 == 1) != above {
                 continue;
             }
-            let nat = nr * MAX_MERGE_SUBGRID + nx;
-            let (su, gu) = (m.scalars[nat], m.gradients[nat]);
-            if is_below(su, iso) != above || !same_smooth_piece(g, gu) {
+            let mut u = v;
+            u[axis] += step;
+            let (Some(su), Some(gu)) = (samples.scalar(u), samples.gradient(u)) else {
+                continue;
+            };
+            if !same_smooth_piece(g, gu) {
                 continue;
             }
             let t = ((iso - s) as f64 / (su - s) as f64).clamp(0.0, 1.0);
-            let mut u = v;
-            u[axis] += step;
             let pu = grid.world(u.map(|c| c as f64));
             for k in 0..3 {
                 sum[k] += pv[k] + t * (pu[k] - pv[k]);
@@ -333,28 +339,26 @@ impl GradientSelector {
         (count > 0).then(|| sum.map(|c| c / count as f64))
     }
 
-    /// Reads the subgrid whose first vertex is `base` (one [`GridSamples::row`]
-    /// per row) into the value buffers and the row masks.
+    /// Reads the row masks of the subgrid whose first vertex is `base` (one
+    /// [`GridSamples::row_bits`] per row).
     fn load<S: GridSamples + ?Sized>(&mut self, samples: &S, base: [i64; 3], iso: f32) {
         let n = self.n;
         let m = &mut *self.masks;
         for z in 0..n {
+            let planes = samples.bit_planes(base[2] + z as i64, iso);
             for y in 0..n {
                 let r = row_index(y, z);
-                let at = r * MAX_MERGE_SUBGRID;
-                let start = [base[0], base[1] + y as i64, base[2] + z as i64];
-                let scalars = &mut m.scalars[at..at + n];
-                let grads = &mut m.gradients[at..at + n];
-                let on = samples.row(start, scalars, grads) & row_mask(n);
-                let (mut below, mut ok) = (0u32, 0u32);
-                for x in 0..n {
-                    below |= u32::from(is_below(scalars[x], iso)) << x;
-                    ok |= u32::from(usable(grads[x])) << x;
-                }
+                let (gy, ny) = (base[1] + y as i64, planes.map_or(0, |p| p.above.dims()[1]));
+                let bits = match planes {
+                    Some(p) if gy >= 0 && (gy as usize) < ny => p.row_bits(base[0], gy as usize, n),
+                    Some(_) => RowBits::default(),
+                    None => samples.row_bits([base[0], gy, base[2] + z as i64], n, iso),
+                };
+                let on = bits.on & row_mask(n);
                 m.on_grid[r] = on;
-                m.below[r] = below & on;
-                m.usable[r] = ok & on;
-                m.passable[r] = !ok & on;
+                m.below[r] = bits.below & on;
+                m.usable[r] = bits.usable & on;
+                m.passable[r] = !bits.usable & on;
                 m.component[r] = 0;
             }
         }
