@@ -344,6 +344,21 @@ fn read_edges(path: &Path) -> (Vec<[f32; 3]>, Vec<[u32; 2]>) {
     if ext == "ply" {
         return read_ply_edges(&bytes);
     }
+    if ext == "vtp" {
+        // Appended raw binary: parsed as XML, blocks decoded (tests/common/vtp.rs).
+        let d = common::vtp::Vtp::parse(&bytes).polydata("Lines");
+        assert_eq!(d.cells.len(), d.announced_cells);
+        assert!(d.point_data.contains_key("degree") && d.point_data.contains_key("sharp"));
+        let edges = d
+            .cells
+            .iter()
+            .map(|c| {
+                assert_eq!(c.len(), 2, "two points per line");
+                [c[0] as u32, c[1] as u32]
+            })
+            .collect();
+        return (d.points, edges);
+    }
     let text = String::from_utf8(bytes).unwrap();
     let nums = |s: &str| -> Vec<f64> {
         s.split_whitespace()
@@ -405,22 +420,6 @@ fn read_edges(path: &Path) -> (Vec<[f32; 3]>, Vec<[u32; 2]>) {
                 })
                 .collect();
             (triples(&coords), edges)
-        }
-        "vtp" => {
-            let array = |open: &str| -> Vec<f64> {
-                let body = text.split(open).nth(1).unwrap();
-                let body = body.split_once('>').unwrap().1;
-                nums(body.split("</DataArray>").next().unwrap())
-            };
-            let coords = array("<DataArray type=\"Float32\" NumberOfComponents=\"3\"");
-            let conn = array("Name=\"connectivity\"");
-            let offsets = array("Name=\"offsets\"");
-            assert_eq!(offsets.len() * 2, conn.len());
-            assert!(offsets
-                .iter()
-                .enumerate()
-                .all(|(i, &o)| o == 2.0 * (i + 1) as f64));
-            (triples(&coords), pairs(&conn, 0))
         }
         _ => panic!("unexpected extension {ext}"),
     }

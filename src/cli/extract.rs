@@ -3,12 +3,12 @@
 use super::{GradArgs, InputArgs, ProgressArgs, SharpEdgeArgs};
 use clap::{Args, ValueEnum};
 use crease::grad::GradientMode;
-use crease::mesh::create_writer;
 use crease::mesh::sharp_edges::{
     check_edges_path, compare_with_truth, write_edges, SharpEdgeFinder, SharpEdgeParams,
     SharpGraph, TeeSink, TruthComparison,
 };
 use crease::mesh::MeshSink;
+use crease::mesh::{create_writer_with, WriterOptions};
 use crease::output::AtomicFile;
 use crease::pipeline::{extract, ExtractParams, ExtractReport, Method};
 use crease::sharp::select::SelectParams;
@@ -60,7 +60,8 @@ pub struct ExtractArgs {
     /// Isovalue, or `auto` for the ISO50 of `crease info` (needs a file, not stdin).
     #[arg(long)]
     pub iso: String,
-    /// Output mesh: .ply (with the `sharp` vertex property), .off or .obj.
+    /// Output mesh: .ply (with the `sharp` vertex property), .vtp (VTK XML, `sharp` as
+    /// point data), .stl (binary), .off or .obj.
     #[arg(short, long)]
     pub output: PathBuf,
     /// Write the run's report (architecture §3) as JSON.
@@ -114,7 +115,11 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         Some(g) => Some(crease::volume::open(g, &Default::default())?),
         None => None,
     };
-    let mut sink = create_writer(&args.output)?;
+    let writer_options = WriterOptions {
+        name: solid_name(&args.input.input),
+        temp_dir: args.temp_dir.clone(),
+    };
+    let mut sink = create_writer_with(&args.output, &writer_options)?;
     let mut finder = edge_params.map(SharpEdgeFinder::new).transpose()?;
     let mut tee;
     let out: &mut dyn MeshSink = match finder.as_mut() {
@@ -165,6 +170,16 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The solid's name for mesh headers (`.stl`): the input's file stem without
+/// a `.raw` left by `.raw.zst`/`.raw.gz`; `None` for stdin.
+fn solid_name(input: &str) -> Option<String> {
+    if input == "-" {
+        return None;
+    }
+    let stem = std::path::Path::new(input).file_stem()?.to_string_lossy();
+    Some(stem.strip_suffix(".raw").unwrap_or(&stem).to_string())
 }
 
 /// FINDSHARP's parameters, checked before the long run; `None` when nothing

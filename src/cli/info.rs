@@ -1,4 +1,5 @@
-//! `crease info`: header, value range, histogram and the ISO50 isovalue.
+//! `crease info`: header, value range, histogram and the ISO50 isovalue; mesh
+//! files (by extension) go to `mesh_info`.
 
 use super::InputArgs;
 use clap::Args;
@@ -9,6 +10,10 @@ use serde_json::json;
 
 /// Options of `crease info`.
 #[derive(Args, Debug)]
+#[command(mut_arg("input", |a| a.help(
+    "Input volume (.nrrd, .nhdr, .mhd, .mha, raw, *.raw.zst, - for stdin) or mesh \
+     (.ply; .stl, .vtp, .off, .obj are recognised but not read)"
+)))]
 pub struct InfoArgs {
     #[command(flatten)]
     pub input: InputArgs,
@@ -19,6 +24,10 @@ pub struct InfoArgs {
 
 /// Streams the volume once and prints what it found.
 pub fn run(args: InfoArgs) -> Result<()> {
+    let path = std::path::Path::new(&args.input.input);
+    if crease::mesh::info::is_mesh_path(path) {
+        return super::mesh_info::run(path, args.json);
+    }
     let mut src = args.input.open()?;
     let info = src.info().clone();
     let stats = crease::volume::stats::scan(src.as_mut())?;

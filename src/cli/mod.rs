@@ -7,6 +7,7 @@ mod edges;
 mod extract;
 mod gradients;
 mod info;
+mod mesh_info;
 mod synth;
 
 use clap::{Args, Parser, Subcommand};
@@ -29,7 +30,8 @@ pub struct Cli {
 pub enum Command {
     /// Write a CT-like test volume with known sharp geometry (and its ground truth).
     Synth(synth::SynthArgs),
-    /// Print a volume's header, value range, histogram and ISO50 isovalue.
+    /// Print a volume's header, value range, histogram and ISO50 isovalue (or a mesh's
+    /// counts, bounding box, sharp classes and whether it is closed and manifold).
     Info(info::InfoArgs),
     /// Compute RELIABLEGRAD gradients at every vertex once, for reuse by extract.
     Gradients(gradients::GradientsArgs),

@@ -5,8 +5,8 @@
 //! to a [`ChunkStore`] (a zstd-compressed temporary file); a [`MergeMap`] built by
 //! the global selection pass (paper Section 5: every unselected vertex covered by
 //! a selected cube collapses onto that cube's vertex).
-//! Out: a triangle mesh written by a [`MeshSink`] (`.ply`, `.off`, `.obj`), never
-//! half-written, and [`FinalStats`].
+//! Out: a triangle mesh written by a [`MeshSink`] (`.ply`, `.off`, `.obj`, `.stl`,
+//! `.vtp`), never half-written, and [`FinalStats`].
 //!
 //! ```text
 //!  ChunkStore ──slab z quads──▶ map ids, triangulate, drop degenerate/duplicate
@@ -22,6 +22,7 @@
 
 pub mod chunk;
 pub mod finalize;
+pub mod info;
 pub mod merge;
 pub mod obj;
 pub mod off;
@@ -29,6 +30,8 @@ pub mod ply;
 pub mod reader;
 mod scratch;
 pub mod sharp_edges;
+pub mod stl;
+pub mod vtp;
 
 pub use chunk::{ChunkStore, Slab};
 pub use finalize::{finalize, triangulate_quad, FinalStats, QuadSplit};
@@ -89,20 +92,43 @@ pub trait MeshSink {
 }
 
 /// The mesh file extensions [`create_writer`] understands.
-pub const SUPPORTED_EXTENSIONS: [&str; 3] = ["ply", "off", "obj"];
+pub const SUPPORTED_EXTENSIONS: [&str; 5] = ["ply", "off", "obj", "stl", "vtp"];
 
-/// Opens the writer chosen by `path`'s extension (`.ply`, `.off` or `.obj`,
-/// case-insensitive). Unknown extensions are an [`Error::Usage`] listing the
-/// supported ones.
+/// What a mesh writer may need besides the destination.
+#[derive(Clone, Debug, Default)]
+pub struct WriterOptions {
+    /// The solid's name, written in the `.stl` header as `crease: NAME` (the
+    /// input volume's file stem, say); `None` uses the output's file stem.
+    pub name: Option<String>,
+    /// Where `.stl` and `.vtp` spool what arrives before they may write it
+    /// (positions, `sharp` flags); `None` is the system temporary directory.
+    pub temp_dir: Option<PathBuf>,
+}
+
+/// Opens the writer chosen by `path`'s extension with default [`WriterOptions`].
 pub fn create_writer(path: &Path) -> Result<Box<dyn MeshSink>> {
+    create_writer_with(path, &WriterOptions::default())
+}
+
+/// Opens the writer chosen by `path`'s extension (`.ply`, `.off`, `.obj`, `.stl`
+/// or `.vtp`, case-insensitive). Unknown extensions are an [`Error::Usage`]
+/// listing the supported ones.
+pub fn create_writer_with(path: &Path, options: &WriterOptions) -> Result<Box<dyn MeshSink>> {
     let ext = path
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
+    let temp_dir = options.temp_dir.as_deref();
     match ext.as_str() {
         "ply" => Ok(Box::new(ply::PlyWriter::create(path)?)),
         "off" => Ok(Box::new(off::OffWriter::create(path)?)),
         "obj" => Ok(Box::new(obj::ObjWriter::create(path)?)),
+        "stl" => {
+            let stem = path.file_stem().map(|s| s.to_string_lossy().to_string());
+            let name = options.name.clone().or(stem).unwrap_or_default();
+            Ok(Box::new(stl::StlWriter::create(path, &name, temp_dir)?))
+        }
+        "vtp" => Ok(Box::new(vtp::VtpWriter::create(path, temp_dir)?)),
         _ => Err(Error::Usage(format!(
             "{}: unknown mesh format '.{ext}'; supported extensions: {}",
             path.display(),

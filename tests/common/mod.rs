@@ -2,6 +2,8 @@
 //! child processes, and the reference data folder.
 #![allow(dead_code)]
 
+pub mod vtp;
+
 use std::path::PathBuf;
 use std::process::{Child, Command, Output, Stdio};
 

@@ -36,9 +36,9 @@
 //! plus 17 bytes per graph vertex): a small fraction of the mesh normally, but
 //! FINDSHARP on a noisy mesh may keep most of its edges.
 
-mod table;
+pub(crate) mod table;
 mod truth;
-mod vertices;
+pub(crate) mod vertices;
 mod write;
 
 pub use truth::{compare_with_truth, CornerMatch, TruthComparison, COVER_RADIUS_VOXELS};
@@ -473,7 +473,7 @@ impl MeshSink for TeeSink<'_> {
 }
 
 /// Unit normal of a triangle (right-hand rule), `None` if it has no area.
-fn face_normal(p: [[f32; 3]; 3]) -> Option<[f32; 3]> {
+pub(crate) fn face_normal(p: [[f32; 3]; 3]) -> Option<[f32; 3]> {
     let d = |a: [f32; 3], b: [f32; 3]| {
         [
             f64::from(b[0]) - f64::from(a[0]),

@@ -6,7 +6,8 @@
 //! * `.obj` — `v x y z` and `l a b` (1-based);
 //! * `.vtk` — legacy ASCII POLYDATA: POINTS, LINES, and the degree and class
 //!   as point data, so ParaView can colour the corners;
-//! * `.vtp` — VTK XML PolyData (ASCII) with the same content;
+//! * `.vtp` — VTK XML PolyData with the same content, binary in an appended
+//!   raw section (UInt64 block headers), as ParaView's reader takes it;
 //! * `.line` — the geomview line format that the authors' `findsharp` writes
 //!   and `countdegree` reads (`ijkoutColorLINE` / `ijkinLINE` of their IJK
 //!   library): `LINEC`, an `r g b a` colour line (red, as `findsharp` writes
@@ -19,6 +20,7 @@
 
 use super::SharpGraph;
 use crate::error::{Error, Result};
+use crate::mesh::vtp::{block_header, header, Array, CellKind, IndexType, Section, FOOTER};
 use crate::output::AtomicFile;
 use std::io::Write;
 use std::path::Path;
@@ -167,57 +169,56 @@ fn vtk(f: &mut AtomicFile, g: &SharpGraph, degrees: &[u32]) -> std::io::Result<(
     Ok(())
 }
 
+/// VTK XML PolyData with `Lines`, binary in an appended raw section (the
+/// layout of the mesh `.vtp`, see [`crate::mesh::vtp`]): points, then the
+/// `degree` (Int32) and `sharp` (UInt8) point data, then connectivity and offsets.
 fn vtp(f: &mut AtomicFile, g: &SharpGraph, degrees: &[u32]) -> std::io::Result<()> {
-    let (n, m) = (g.positions.len(), g.edges.len());
-    writeln!(
-        f,
-        "<?xml version=\"1.0\"?>\n<!-- {} -->\n\
-         <VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n\
-         <PolyData>\n<Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"0\" NumberOfLines=\"{m}\" \
-         NumberOfStrips=\"0\" NumberOfPolys=\"0\">\n<PointData Scalars=\"degree\">",
-        describe(g)
-    )?;
-    writeln!(
-        f,
-        "<DataArray type=\"Int32\" Name=\"degree\" format=\"ascii\">"
-    )?;
-    for d in degrees {
-        writeln!(f, "{d}")?;
-    }
-    writeln!(
-        f,
-        "</DataArray>\n<DataArray type=\"UInt8\" Name=\"sharp\" format=\"ascii\">"
-    )?;
-    for c in &g.classes {
-        writeln!(f, "{c}")?;
-    }
-    writeln!(f, "</DataArray>\n</PointData>\n<Points>")?;
-    writeln!(
-        f,
-        "<DataArray type=\"Float32\" NumberOfComponents=\"3\" format=\"ascii\">"
-    )?;
+    let (n, m) = (g.positions.len() as u64, g.edges.len() as u64);
+    let index = IndexType::for_max(2 * m);
+    let s = index.size();
+    let arr = |section, vtk_type, name, components, bytes| Array {
+        section,
+        vtk_type,
+        name,
+        components,
+        bytes,
+    };
+    let arrays = [
+        arr(Section::Points, "Float32", "Points", 3, 12 * n),
+        arr(Section::PointData, "Int32", "degree", 1, 4 * n),
+        arr(Section::PointData, "UInt8", "sharp", 1, n),
+        arr(Section::Cells, index.name(), "connectivity", 1, 2 * m * s),
+        arr(Section::Cells, index.name(), "offsets", 1, m * s),
+    ];
+    f.write_all(header(&describe(g), n, CellKind::Lines, m, &arrays).as_bytes())?;
+    // AtomicFile is buffered: small writes are cheap.
+    f.write_all(&block_header(12 * n))?;
     for p in &g.positions {
-        writeln!(f, "{} {} {}", p[0], p[1], p[2])?;
+        for c in p {
+            f.write_all(&c.to_le_bytes())?;
+        }
     }
-    writeln!(f, "</DataArray>\n</Points>\n<Lines>")?;
-    writeln!(
-        f,
-        "<DataArray type=\"Int32\" Name=\"connectivity\" format=\"ascii\">"
-    )?;
+    f.write_all(&block_header(4 * n))?;
+    for &d in degrees {
+        f.write_all(&d.min(i32::MAX as u32).to_le_bytes())?;
+    }
+    f.write_all(&block_header(n))?;
+    f.write_all(&g.classes)?;
+    let mut buf = Vec::with_capacity(16);
+    f.write_all(&block_header(2 * m * s))?;
     for e in &g.edges {
-        writeln!(f, "{} {}", e[0], e[1])?;
+        buf.clear();
+        index.put(u64::from(e[0]), &mut buf);
+        index.put(u64::from(e[1]), &mut buf);
+        f.write_all(&buf)?;
     }
-    writeln!(
-        f,
-        "</DataArray>\n<DataArray type=\"Int32\" Name=\"offsets\" format=\"ascii\">"
-    )?;
-    for k in 1..=m as u64 {
-        writeln!(f, "{}", 2 * k)?;
+    f.write_all(&block_header(m * s))?;
+    for k in 1..=m {
+        buf.clear();
+        index.put(2 * k, &mut buf);
+        f.write_all(&buf)?;
     }
-    writeln!(
-        f,
-        "</DataArray>\n</Lines>\n</Piece>\n</PolyData>\n</VTKFile>"
-    )
+    f.write_all(FOOTER.as_bytes())
 }
 
 fn line(f: &mut AtomicFile, g: &SharpGraph) -> std::io::Result<()> {
