@@ -97,7 +97,8 @@ pub struct ExtractArgs {
     pub plane_offset: PlaneOffsetArg,
     #[command(flatten)]
     pub grad: GradArgs,
-    /// Directory for the temporary chunk store [default: the system temp dir].
+    /// Directory for temporary files (chunk store, edge table, .vtp/.stl spools)
+    /// [default: the system temp dir].
     #[arg(long)]
     pub temp_dir: Option<PathBuf>,
     #[command(flatten)]
