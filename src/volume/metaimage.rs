@@ -10,12 +10,17 @@
 //! `ElementSize`), `Offset`/`Origin`/`Position`, `ElementNumberOfChannels`,
 //! `BinaryDataByteOrderMSB`/`ElementByteOrderMSB`, `HeaderSize` (−1: data at the
 //! end), `CompressedData` (zlib), `TransformMatrix` (identity only),
-//! `ElementDataFile` (`LOCAL` or one file name).
+//! `ElementDataFile`: `LOCAL`, one file name, `LIST` (one file per z-slice,
+//! the names on the lines after it; `LIST 2D` likewise), or a numbered
+//! pattern `slice%03d.raw MIN MAX STEP` (printf `%d` with optional width and
+//! zero padding). Per-slice files are read in turn by [`super::slicefiles`];
+//! `HeaderSize` applies to each of them.
 
 use super::bytes::{
     check_spacing, open_data, resolve_data_file, volume_bytes, Codec, DataFile, DataSpec,
     HeaderVolume, OpenOptions, Skip,
 };
+use super::slicefiles::open_slice_files;
 use super::text::{
     line_text, parse_f64s, parse_triple, parse_usizes, read_prefix, Lines, HEADER_LIMIT,
 };
@@ -33,6 +38,10 @@ pub enum MetaDataFile {
     Local,
     /// A file name, relative to the header's directory.
     File(String),
+    /// `LIST`: one file per z-slice, in z order, relative to the header's directory.
+    List(Vec<String>),
+    /// `pattern MIN MAX STEP`: the pattern and the file names it expands to.
+    Numbered { pattern: String, files: Vec<String> },
 }
 
 /// What a MetaImage header says, validated.
@@ -81,7 +90,7 @@ pub fn parse_meta_header(bytes: &[u8]) -> Msg<MetaHeader> {
             if !line.terminated && value.is_empty() {
                 break;
             }
-            return validate(&keys, &value, line.end);
+            return validate(&keys, &value, line.end, &bytes[line.end..]);
         }
         if keys.insert(key.clone(), value).is_some() {
             return Err(format!("key '{key}' appears twice (line {})", line.number));
@@ -90,8 +99,14 @@ pub fn parse_meta_header(bytes: &[u8]) -> Msg<MetaHeader> {
     Err("missing 'ElementDataFile' (it must be the last line of a MetaImage header)".into())
 }
 
-/// Builds the header from its keys and the `ElementDataFile` value.
-fn validate(keys: &HashMap<String, String>, data_file: &str, header_len: usize) -> Msg<MetaHeader> {
+/// Builds the header from its keys and the `ElementDataFile` value (`rest`:
+/// the bytes after that line, where a `LIST` names its files).
+fn validate(
+    keys: &HashMap<String, String>,
+    data_file: &str,
+    header_len: usize,
+    rest: &[u8],
+) -> Msg<MetaHeader> {
     let get = |k: &str| keys.get(k).map(String::as_str);
     if let Some(t) = get("objecttype") {
         if !t.eq_ignore_ascii_case("image") {
@@ -150,7 +165,7 @@ fn validate(keys: &HashMap<String, String>, data_file: &str, header_len: usize) 
         },
         spacing,
         origin,
-        data_file: parse_data_file(data_file)?,
+        data_file: parse_data_file(data_file, rest, dims[2])?,
         header_size,
         compressed: compressed == Some(true),
         header_len,
@@ -238,24 +253,125 @@ fn check_identity(m: &str, key: &str) -> Msg<()> {
     }
 }
 
-/// `ElementDataFile`: `LOCAL` or one file; `LIST` and numbered patterns are refused.
-fn parse_data_file(v: &str) -> Msg<MetaDataFile> {
+/// `ElementDataFile`: `LOCAL`, one file, `LIST` (names in `rest`) or a
+/// numbered pattern; per-slice forms must name exactly `nz` files.
+fn parse_data_file(v: &str, rest: &[u8], nz: usize) -> Msg<MetaDataFile> {
     if v.is_empty() {
         return Err("'ElementDataFile' is empty".into());
     }
     if v.eq_ignore_ascii_case("local") {
         return Ok(MetaDataFile::Local);
     }
-    let first = v.split_whitespace().next().unwrap_or(v);
-    if first.eq_ignore_ascii_case("list") {
-        return Err("'ElementDataFile = LIST' (one file per slice) is not supported yet".into());
+    let tokens: Vec<&str> = v.split_whitespace().collect();
+    if tokens[0].eq_ignore_ascii_case("list") {
+        return parse_list(&tokens[1..], rest, nz).map(MetaDataFile::List);
     }
-    if v.contains('%') {
-        return Err(format!(
-            "'ElementDataFile = {v}' (numbered files) is not supported yet"
-        ));
+    if tokens[0].contains('%') {
+        let files = expand_pattern(&tokens, nz)?;
+        let pattern = tokens[0].to_string();
+        return Ok(MetaDataFile::Numbered { pattern, files });
     }
     Ok(MetaDataFile::File(v.to_string()))
+}
+
+/// The file names of `ElementDataFile = LIST [2D]`: the non-blank lines after it.
+fn parse_list(args: &[&str], rest: &[u8], nz: usize) -> Msg<Vec<String>> {
+    match args {
+        [] => {}
+        [d] if d.eq_ignore_ascii_case("2d") || *d == "2" => {}
+        _ => {
+            return Err(format!(
+                "'ElementDataFile = LIST {}': crease reads lists of 2-D slice files only",
+                args.join(" ")
+            ))
+        }
+    }
+    let mut names = Vec::new();
+    for line in Lines::new(rest) {
+        let text = line_text(&line).map_err(|_| {
+            format!(
+                "line {} of the LIST of slice files is not a file name",
+                line.number
+            )
+        })?;
+        if !text.trim().is_empty() {
+            names.push(text.trim().to_string());
+        }
+    }
+    if names.len() != nz {
+        return Err(format!(
+            "'ElementDataFile = LIST' names {} slice files, but DimSize has {nz} slices",
+            names.len()
+        ));
+    }
+    Ok(names)
+}
+
+/// The names of `ElementDataFile = pattern MIN MAX STEP [2]`.
+fn expand_pattern(tokens: &[&str], nz: usize) -> Msg<Vec<String>> {
+    let bad = || {
+        format!(
+            "'ElementDataFile = {}': a numbered pattern needs 'name%03d.raw MIN MAX STEP'",
+            tokens.join(" ")
+        )
+    };
+    let num = |i: usize| tokens.get(i).and_then(|t| t.parse::<i64>().ok());
+    let (Some(min), Some(max), Some(step)) = (num(1), num(2), num(3)) else {
+        return Err(bad());
+    };
+    if step == 0 || tokens.len() > 5 || (max - min).signum() * step.signum() < 0 {
+        return Err(bad());
+    }
+    let count = (max - min) / step + 1;
+    if count != nz as i64 {
+        return Err(format!(
+            "'ElementDataFile = {}' names {count} slice files, but DimSize has {nz} slices",
+            tokens.join(" ")
+        ));
+    }
+    (0..count)
+        .map(|k| printf_int(tokens[0], min + k * step))
+        .collect()
+}
+
+/// Formats `n` into `pattern`'s one `%d` / `%i` conversion (flags `0`,
+/// width); `%%` is a literal `%`.
+pub fn printf_int(pattern: &str, n: i64) -> Msg<String> {
+    let mut out = String::new();
+    let mut chars = pattern.chars().peekable();
+    let mut used = false;
+    while let Some(c) = chars.next() {
+        if c != '%' {
+            out.push(c);
+            continue;
+        }
+        if chars.peek() == Some(&'%') {
+            chars.next();
+            out.push('%');
+            continue;
+        }
+        let mut spec = String::new();
+        while let Some(&d) = chars.peek().filter(|d| d.is_ascii_digit()) {
+            spec.push(d);
+            chars.next();
+        }
+        if used || !matches!(chars.next(), Some('d' | 'i')) {
+            return Err(format!(
+                "'{pattern}': the pattern must hold exactly one %d conversion"
+            ));
+        }
+        used = true;
+        let width: usize = spec.parse().unwrap_or(0);
+        if spec.starts_with('0') {
+            out.push_str(&format!("{n:0width$}"));
+        } else {
+            out.push_str(&format!("{n:width$}"));
+        }
+    }
+    if !used {
+        return Err(format!("'{pattern}': the pattern has no %d conversion"));
+    }
+    Ok(out)
 }
 
 /// Opens a MetaImage file (`.mhd` or `.mha`) as a stream of z-slices.
@@ -269,10 +385,13 @@ pub fn open_meta(
 ) -> Result<Box<dyn SliceSource>> {
     let (prefix, _) = read_prefix(Path::new(path), HEADER_LIMIT)?;
     let h = parse_meta_header(&prefix).map_err(|m| Error::input(path, m))?;
-    let where_ = if h.data_file == MetaDataFile::Local {
-        "attached"
-    } else {
-        "detached"
+    let where_ = match &h.data_file {
+        MetaDataFile::Local => "attached".to_string(),
+        MetaDataFile::File(_) => "detached".to_string(),
+        MetaDataFile::List(f) => format!("LIST of {} slice files", f.len()),
+        MetaDataFile::Numbered { pattern, files } => {
+            format!("{} slice files {pattern}", files.len())
+        }
     };
     let enc = if h.compressed { "zlib" } else { "raw" };
     let info = HeaderVolume {
@@ -286,7 +405,14 @@ pub fn open_meta(
         components: h.components,
     }
     .info(layout.spacing)?;
-    open_data(info, &data_spec(path, &h), opts)
+    match &h.data_file {
+        MetaDataFile::List(names) | MetaDataFile::Numbered { files: names, .. } => {
+            let files = names.iter().map(|n| resolve_data_file(path, n)).collect();
+            let spec = data_spec(path, &h);
+            open_slice_files(info, files, spec.skip, spec.codec, path)
+        }
+        _ => open_data(info, &data_spec(path, &h), opts),
+    }
 }
 
 /// Where the samples of header `h` (read from `path`) are. `HeaderSize` counts
@@ -301,6 +427,10 @@ fn data_spec(path: &str, h: &MetaHeader) -> DataSpec {
     let (file, offset, named_by) = match &h.data_file {
         MetaDataFile::Local => (PathBuf::from(path), h.header_len as u64, None),
         MetaDataFile::File(name) => (resolve_data_file(path, name), 0, Some(path.to_string())),
+        // Per-slice files are opened one by one; only skip and codec apply.
+        MetaDataFile::List(_) | MetaDataFile::Numbered { .. } => {
+            (PathBuf::from(path), 0, Some(path.to_string()))
+        }
     };
     DataSpec {
         file: DataFile::Path(file),
@@ -350,13 +480,42 @@ mod tests {
                 .as_bytes()
         )
         .is_ok());
-        let e =
-            parse_meta_header(format!("{base}ElementDataFile = LIST\n").as_bytes()).unwrap_err();
-        assert!(e.contains("LIST"), "{e}");
+        let e = parse_meta_header(format!("{base}ElementDataFile = LIST\na.raw\n").as_bytes())
+            .unwrap_err();
+        assert!(e.contains("names 1 slice files"), "{e}");
         assert!(meta_dtype("MET_LONG_LONG")
             .unwrap_err()
             .contains("not supported"));
         let e = parse_meta_header(base.as_bytes()).unwrap_err();
         assert!(e.contains("ElementDataFile"), "{e}");
+    }
+
+    #[test]
+    fn lists_and_numbered_patterns_name_one_file_per_slice() {
+        let base = "NDims = 3\nDimSize = 2 2 3\nElementType = MET_UCHAR\n";
+        let text =
+            format!("{base}ElementDataFile = LIST 2D\r\ns1.raw\r\n\r\nsub/s 2.raw\r\ns3.raw\r\n");
+        let h = parse_meta_header(text.as_bytes()).unwrap();
+        let names = ["s1.raw", "sub/s 2.raw", "s3.raw"]
+            .map(String::from)
+            .to_vec();
+        assert_eq!(h.data_file, MetaDataFile::List(names));
+        let text = format!("{base}ElementDataFile = im%03d.raw 8 12 2\n");
+        let h = parse_meta_header(text.as_bytes()).unwrap();
+        let files = ["im008.raw", "im010.raw", "im012.raw"]
+            .map(String::from)
+            .to_vec();
+        let pattern = "im%03d.raw".to_string();
+        assert_eq!(h.data_file, MetaDataFile::Numbered { pattern, files });
+        let e = parse_meta_header(format!("{base}ElementDataFile = im%d.raw 0 9 1\n").as_bytes())
+            .unwrap_err();
+        assert!(e.contains("names 10 slice files"), "{e}");
+        assert!(
+            parse_meta_header(format!("{base}ElementDataFile = im%d.raw\n").as_bytes()).is_err()
+        );
+        assert_eq!(printf_int("a%4d", 7).unwrap(), "a   7");
+        assert_eq!(printf_int("100%%_%i", 3).unwrap(), "100%_3");
+        assert!(printf_int("a%d%d", 1).is_err());
+        assert!(printf_int("a%s", 1).is_err());
     }
 }

@@ -11,13 +11,17 @@
 //! `f64` keep 24 bits of mantissa (relative error below 6e-8), far below CT noise.
 
 pub mod bytes;
+pub mod files;
 pub mod metaimage;
 pub mod nrrd;
 pub mod open;
 pub mod raw;
 pub mod sample;
+pub mod slicefiles;
 pub mod stats;
 pub mod text;
+pub mod tiff;
+pub mod vgi;
 pub mod window;
 pub mod writer;
 

@@ -1,14 +1,17 @@
 //! [`open`]: the one entry point from a path to a [`SliceSource`].
 //!
 //! The format follows the extension: `.nrrd`/`.nhdr` NRRD, `.mhd`/`.mha`
-//! MetaImage, `-` stdin (raw), anything else raw (`*.zst` and `*.gz` decoded) —
-//! unless the file starts with the NRRD magic `NRRD000`, which is read as NRRD
-//! whatever its name.
+//! MetaImage, `.vgi` VGStudio, `.tif`/`.tiff` (multi-page) TIFF, a directory
+//! or a glob pattern (`scan/slice_*.tif`) a TIFF stack, `-` stdin (raw),
+//! anything else raw (`*.zst` and `*.gz` decoded) — unless the file starts
+//! with the NRRD magic `NRRD000`, which is read as NRRD whatever its name.
 
 use super::bytes::OpenOptions;
 use super::metaimage::open_meta;
 use super::nrrd::open_nrrd;
 use super::raw::{open_raw, open_stdin};
+use super::tiff::{is_tiff_name, open_tiff};
+use super::vgi::open_vgi;
 use super::{RawLayout, SliceSource};
 use crate::error::{Error, Result};
 use std::io::Read;
@@ -36,6 +39,13 @@ pub fn open_with(
         open_nrrd(path, layout, opts)
     } else if lower.ends_with(".mhd") || lower.ends_with(".mha") {
         open_meta(path, layout, opts)
+    } else if lower.ends_with(".vgi") {
+        open_vgi(path, layout, opts)
+    } else if is_tiff_name(&lower)
+        || std::path::Path::new(path).is_dir()
+        || super::files::is_glob(path)
+    {
+        open_tiff(path, layout)
     } else if starts_with_nrrd_magic(path)? {
         open_nrrd(path, layout, opts)
     } else {
