@@ -530,12 +530,13 @@ fn unsupported_encodings_and_file_lists() {
         );
         assert_input(first_error(&p, &none()), &name, &["not supported yet"]);
     }
+    // MetaImage LIST is read (tests/formats_ct.rs); one without its file names is not.
     let h = "NDims = 3\nDimSize = 4 3 2\nElementType = MET_USHORT\nElementDataFile = LIST\n";
     let p = write(dir.path(), "list.mhd", h.as_bytes());
     assert_input(
         first_error(&p, &none()),
         "list.mhd",
-        &["LIST", "not supported yet"],
+        &["LIST", "names 0 slice files"],
     );
     let p = attached(
         dir.path(),

@@ -161,9 +161,10 @@ fn place(file: &Path, page: Option<usize>) -> String {
 fn tiff_error(file: &Path, page: Option<usize>, e: TiffError) -> Error {
     let at = place(file, page);
     match e {
-        TiffError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
-            Error::input(at, "truncated: the TIFF file ends inside its image data")
-        }
+        TiffError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => Error::input(
+            at,
+            "truncated: the file ends before the TIFF data it promises",
+        ),
         TiffError::IoError(io) => Error::io(at, io),
         other => Error::input(at, format!("cannot read this TIFF: {other}")),
     }
@@ -428,8 +429,8 @@ impl TiffSource {
                 return Err(Error::input(
                     place(&file, page),
                     format!(
-                        "slice {z} is {}, but the first slice ({first_place}) is {}: every \
-                         slice of a stack must have the same size and sample type",
+                        "the slice at z = {z} is {}, but the first slice ({first_place}) is \
+                         {}: every slice of a stack must have the same size and sample type",
                         f.describe(),
                         first.describe()
                     ),
