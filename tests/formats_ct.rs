@@ -654,3 +654,92 @@ fn a_single_page_tiff_is_too_thin_for_a_volume() {
     let bad = dir.path().join("bad.tif");
     assert_extract_fails(s(&bad), &[], &["bad.tif", "cannot read this TIFF"]);
 }
+
+/// `nz` slices of `w*h` u16 values, different per voxel and slice.
+fn u16_slices(w: usize, h: usize, nz: usize) -> Vec<Vec<u16>> {
+    (0..nz)
+        .map(|z| (0..w * h).map(|i| (i * 131 + z * 977) as u16).collect())
+        .collect()
+}
+
+fn assert_reads(path: &Path, want: &[Vec<u16>]) {
+    let got = read_all(open_path(path, &RawLayout::default()).as_mut());
+    let want: Vec<Vec<f32>> = want
+        .iter()
+        .map(|s| s.iter().map(|&v| v as f32).collect())
+        .collect();
+    assert!(got == want, "{}: samples differ", path.display());
+}
+
+#[test]
+fn per_slice_files_honour_header_size_and_zlib() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h, nz) = (6, 5, 3);
+    let slices = u16_slices(w, h, nz);
+    let le = |s: &[u16]| -> Vec<u8> { s.iter().flat_map(|v| v.to_le_bytes()).collect() };
+    let head = format!("NDims = 3\nDimSize = {w} {h} {nz}\nElementType = MET_USHORT\n");
+    let names = |tag: &str| -> String { (0..nz).map(|z| format!("{tag}{z}.raw\n")).collect() };
+    // HeaderSize applies to every slice file.
+    for (z, sl) in slices.iter().enumerate() {
+        let mut b = vec![9u8; 3];
+        b.extend(le(sl));
+        std::fs::write(dir.path().join(format!("h{z}.raw")), b).unwrap();
+    }
+    let p = dir.path().join("h.mhd");
+    let text = format!(
+        "{head}HeaderSize = 3\nElementDataFile = LIST\n{}",
+        names("h")
+    );
+    std::fs::write(&p, text).unwrap();
+    assert_reads(&p, &slices);
+    // HeaderSize = -1: each file's samples are its last bytes.
+    let p = dir.path().join("end.mhd");
+    let text = format!("{head}HeaderSize = -1\nElementDataFile = h%d.raw 0 2 1\n");
+    std::fs::write(&p, text).unwrap();
+    assert_reads(&p, &slices);
+    // CompressedData: each slice file is its own zlib stream.
+    for (z, sl) in slices.iter().enumerate() {
+        let mut enc = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+        enc.write_all(&le(sl)).unwrap();
+        std::fs::write(dir.path().join(format!("z{z}.raw")), enc.finish().unwrap()).unwrap();
+    }
+    let p = dir.path().join("z.mhd");
+    let text = format!(
+        "{head}CompressedData = True\nElementDataFile = LIST 2D\n{}",
+        names("z")
+    );
+    std::fs::write(&p, text).unwrap();
+    assert_reads(&p, &slices);
+}
+
+#[test]
+fn vgi_data_files_are_found_like_vgstudio_users_expect() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h, nz) = (6, 5, 3);
+    let slices = u16_slices(w, h, nz);
+    let be: Vec<u8> = slices
+        .iter()
+        .flatten()
+        .flat_map(|v| v.to_be_bytes())
+        .collect();
+    std::fs::write(dir.path().join("scan.raw"), &be).unwrap();
+    let file1 = format!("[file1]\nSize = {w} {h} {nz}\nBitsPerElement = 16\nEndian = big\n");
+    // No Name: the .vgi's stem + .raw.
+    let p = dir.path().join("scan.vgi");
+    std::fs::write(&p, &file1).unwrap();
+    assert_reads(&p, &slices);
+    // A Windows path from the scanner's PC: its last part beside the .vgi.
+    let p = dir.path().join("moved.vgi");
+    std::fs::write(&p, format!("{file1}Name = \"E:\\CT\\2024\\scan.raw\"\n")).unwrap();
+    assert_reads(&p, &slices);
+    // One resolution number is the spacing along every axis.
+    std::fs::write(
+        &p,
+        format!("{file1}Name = scan.raw\n[geometry]\nresolution = 0.2\n"),
+    )
+    .unwrap();
+    assert_eq!(
+        open_path(&p, &RawLayout::default()).info().grid.spacing,
+        [0.2; 3]
+    );
+}

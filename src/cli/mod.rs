@@ -59,7 +59,8 @@ pub fn run(cli: Cli) -> Result<()> {
 /// An input volume and the raw-layout flags for inputs without a header.
 #[derive(Args, Debug, Clone)]
 pub struct InputArgs {
-    /// Input volume: .nrrd, .nhdr, .mhd, .mha, a raw file, *.raw.zst, or - for stdin.
+    /// Input volume: .nrrd, .nhdr, .mhd, .mha, .vgi, .tif/.tiff (multi-page), a directory or
+    /// glob (scan/slice_*.tif) of TIFF slices, a raw file, *.raw.zst, or - for stdin.
     pub input: String,
     /// Grid size X,Y,Z (raw input and stdin).
     #[arg(long, value_parser = parse_dims)]
