@@ -17,6 +17,7 @@ pub mod mesh;
 pub mod output;
 pub mod pipeline;
 pub mod progress;
+pub mod render;
 pub mod sharp;
 pub mod synth;
 pub mod sysinfo;

@@ -3,6 +3,7 @@
 //! parallel to a grid plane) with anisotropic spacing 1,1,1.5, a CT-like blur
 //! and a little noise, then extracts it — by running exactly the `crease synth`
 //! and `crease extract` command lines it prints, so a user can re-run and vary them.
+//! The extract line also draws `preview.png` (`--preview`).
 
 use super::{Cli, ProgressArgs};
 use clap::{Args, Parser};
@@ -47,6 +48,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
         p("block-report.json"),
     );
     let edges = p("block-edges.ply");
+    let preview = p("preview.png");
     let mut synth: Vec<String> = vec!["synth".into()];
     synth.extend(DEMO_SYNTH.iter().map(|s| s.to_string()));
     synth.extend(["--truth".into(), truth.clone(), "-o".into(), vol.clone()]);
@@ -67,6 +69,8 @@ pub fn run(args: DemoArgs) -> Result<()> {
         edges.clone(),
         "--truth".into(),
         truth.clone(),
+        "--preview".into(),
+        preview.clone(),
     ]);
     if let Some(t) = args.progress.threads {
         extract.extend(["--threads".into(), t.to_string()]);
@@ -84,7 +88,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
         super::run(cli)?;
     }
     if !args.progress.quiet {
-        eprintln!("crease demo: wrote {vol}, {truth}, {mesh}, {edges} and {report}");
+        eprintln!("crease demo: wrote {vol}, {truth}, {mesh}, {edges}, {report} and {preview}");
     }
     Ok(())
 }

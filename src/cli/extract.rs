@@ -69,6 +69,10 @@ pub struct ExtractArgs {
     /// Write the sharp-edge graph (SELECTIVEFINDSHARP): .ply, .obj, .vtk, .vtp or .line.
     #[arg(long)]
     pub edges: Option<PathBuf>,
+    /// At the end, draw the written .ply mesh (and the --edges, in red) to this
+    /// PNG: iso view, 1024×768 (`crease render` offers other views and sizes).
+    #[arg(long)]
+    pub preview: Option<PathBuf>,
     #[command(flatten)]
     pub sharp: SharpEdgeArgs,
     /// Reuse gradients from `crease gradients` (or the authors' *.grad.nrrd files).
@@ -107,6 +111,9 @@ pub struct ExtractArgs {
 pub fn run(args: ExtractArgs) -> Result<()> {
     let params = build_params(&args)?;
     let edge_params = edge_params(&args)?;
+    if let Some(p) = &args.preview {
+        super::render::check_preview(&args.output, p)?;
+    }
     let truth = args.sharp.read_truth()?;
     let mut src = args.input.open()?;
     let info = src.info().clone();
@@ -163,6 +170,10 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         if let Some(g) = &graph {
             print_graph_summary(&args, g, comparison.as_ref());
         }
+    }
+    if let Some(p) = &args.preview {
+        let edges = graph.as_ref().filter(|_| args.edges.is_some());
+        super::render::preview(&args.output, edges, p, args.temp_dir.clone(), quiet)?;
     }
     Ok(())
 }

@@ -7,6 +7,7 @@ mod edges;
 mod extract;
 mod gradients;
 mod info;
+mod render;
 mod synth;
 
 use clap::{Args, Parser, Subcommand};
@@ -41,6 +42,8 @@ pub enum Command {
     Demo(demo::DemoArgs),
     /// The paper's Table 5 on one input: central/reliable gradients × dc/mergesharp, plus mc.
     Compare(compare::CompareArgs),
+    /// Draw a PLY mesh and its sharp edges (red) to a PNG, headless (no GPU, no display).
+    Render(render::RenderArgs),
 }
 
 /// Runs the parsed command line.
@@ -53,6 +56,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Edges(a) => edges::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Compare(a) => compare::run(a),
+        Command::Render(a) => render::run(a),
     }
 }
 

@@ -38,7 +38,7 @@
 
 mod table;
 mod truth;
-mod vertices;
+pub(crate) mod vertices;
 mod write;
 
 pub use truth::{compare_with_truth, CornerMatch, TruthComparison, COVER_RADIUS_VOXELS};
