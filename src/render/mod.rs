@@ -176,7 +176,7 @@ impl Image {
         let mut enc = png::Encoder::new(w, self.width, self.height);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
-        enc.set_compression(png::Compression::High);
+        enc.set_compression(png::Compression::Balanced);
         enc.add_text_chunk("Software".into(), "crease render".into())?;
         let mut writer = enc.write_header()?;
         writer.write_image_data(&self.rgb)?;
