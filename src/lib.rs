@@ -18,6 +18,7 @@ pub mod output;
 pub mod pipeline;
 pub mod progress;
 pub mod reach;
+pub mod render;
 pub mod sharp;
 pub mod synth;
 pub mod sysinfo;
