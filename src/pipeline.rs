@@ -469,6 +469,7 @@ struct WindowSamples<'a> {
 }
 
 impl WindowSamples<'_> {
+    #[inline]
     fn index(&self, v: [i64; 3]) -> Option<(isize, usize)> {
         let [nx, ny, nz] = self.dims;
         if v[0] < 0 || v[1] < 0 || v[2] < 0 {
@@ -505,11 +506,13 @@ impl GridSamples for WindowSamples<'_> {
         }
     }
 
+    #[inline]
     fn scalar(&self, v: [i64; 3]) -> Option<f32> {
         let (z, i) = self.index(v)?;
         self.scalars.get(z).map(|s| s[i])
     }
 
+    #[inline]
     fn gradient(&self, v: [i64; 3]) -> Option<[f32; 3]> {
         let (z, i) = self.index(v)?;
         self.gradients.get(z).map(|s| s[i])
@@ -987,7 +990,14 @@ impl<'a> Pass1<'a> {
         if let Some(slice) = self.grads.get(g as isize) {
             let slot = g % self.usable.len();
             self.usable[slot].0 = g;
-            self.usable[slot].1.set_usable(slice);
+            match &self.source {
+                // Computed lazily: only masked vertices can have a gradient.
+                GradientSource::Computed(_) if !any => self.usable[slot].1.clear(),
+                GradientSource::Computed(_) => self.usable[slot]
+                    .1
+                    .set_usable_masked(slice, &self.mask_bits),
+                GradientSource::File(..) => self.usable[slot].1.set_usable(slice),
+            }
         }
         self.report.timings_s.gradients += t0.elapsed().as_secs_f64();
         Ok(())

@@ -64,6 +64,7 @@ impl BitPlane {
     }
 
     /// The words of row y (bits past `nx` are 0).
+    #[inline]
     pub fn row(&self, y: usize) -> &[u64] {
         &self.bits[y * self.words..(y + 1) * self.words]
     }
@@ -105,8 +106,30 @@ impl BitPlane {
         }
     }
 
+    /// Like [`BitPlane::set_usable`], but only at the vertices set in `mask`
+    /// (elsewhere clear): the lazy gradient pass leaves every other gradient
+    /// (0,0,0), so only those can be usable.
+    pub fn set_usable_masked(&mut self, grads: &[[f32; 3]], mask: &BitPlane) {
+        debug_assert_eq!(mask.dims(), self.dims());
+        let nx = self.nx;
+        for (i, (out, &m)) in self.bits.iter_mut().zip(&mask.bits).enumerate() {
+            let (y, x0) = (i / self.words, (i % self.words) * 64);
+            let mut word = 0u64;
+            let mut bits = m;
+            while bits != 0 {
+                let k = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let g = &grads[x0 + k + nx * y];
+                let ok = g.iter().all(|c| c.is_finite()) && g.iter().any(|&c| c != 0.0);
+                word |= u64::from(ok) << k;
+            }
+            *out = word;
+        }
+    }
+
     /// Bits x0 .. x0 + n (n ≤ 32) of row y as bit 0 .. n of the result; bits
     /// off the plane (x < 0 or x ≥ nx) are 0.
+    #[inline]
     pub fn bits(&self, y: usize, x0: i64, n: usize) -> u32 {
         let row = self.row(y);
         let word = |i: i64| -> u64 {
@@ -355,6 +378,12 @@ mod tests {
         u.set_usable(&grads);
         for (i, g) in grads.iter().enumerate() {
             assert_eq!(u.get(i % nx, i / nx), i % 4 >= 2, "{g:?}");
+        }
+        let mut masked = BitPlane::new(nx, ny);
+        masked.set_usable_masked(&grads, &p);
+        for (i, g) in grads.iter().enumerate() {
+            let want = i % 4 >= 2 && p.get(i % nx, i / nx);
+            assert_eq!(masked.get(i % nx, i / nx), want, "{g:?}");
         }
     }
 

@@ -116,6 +116,7 @@ pub struct SlicePlanes<'a> {
 impl SlicePlanes<'_> {
     /// [`RowBits`] of the run of `n` (≤ 32) vertices from (x0, y) of this slice;
     /// `y` must be on the slice.
+    #[inline]
     pub fn row_bits(&self, x0: i64, y: usize, n: usize) -> RowBits {
         let nx = self.above.dims()[0] as i64;
         let n = n.min(32);

@@ -376,6 +376,9 @@ impl GradientSelector {
             m.component[r] = corners;
             m.passable[r] |= corners;
         }
+        if !seed_can_grow(m, b) {
+            return;
+        }
         loop {
             let mut changed = false;
             for z in 0..n {
@@ -415,6 +418,23 @@ impl GradientSelector {
         }
         ends & on
     }
+}
+
+/// False when no vertex of Q touches the corners of c (the usual case where the
+/// corners' gradients are reliable): then G′ = Q_c and no sweep is needed.
+/// `b` is the corners' offset in the subgrid.
+fn seed_can_grow(m: &RowMasks, b: usize) -> bool {
+    [(0, 0), (1, 0), (0, 1), (1, 1)].iter().any(|&(dy, dz)| {
+        let r = row_index(b + dy, b + dz);
+        let g = m.component[r];
+        let adj = (g << 1) | (g >> 1);
+        let spread = |row: usize| m.passable[row] & g & !m.component[row] != 0;
+        m.passable[r] & adj & !g != 0
+            || spread(r - 1)
+            || spread(r + 1)
+            || spread(r - PAD_W)
+            || spread(r + PAD_W)
+    })
 }
 
 /// Grows G′ in row `r` from its neighbour rows and along the row itself,

@@ -105,6 +105,7 @@ impl<T: Copy + Default> SliceWindow<T> {
 
     /// Slice z, or `None` if z is off the grid. Panics if z is on the grid but
     /// not (or no longer) held: that is a bug in the stage, not bad input.
+    #[inline]
     pub fn get(&self, z: isize) -> Option<&[T]> {
         if z < 0 || z as usize >= self.nz {
             return None;
