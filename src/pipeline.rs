@@ -787,6 +787,10 @@ struct Pass1<'a> {
     loaded: usize,
     extractor: SlabExtractor,
     dmc: SlabDmc,
+    /// DMC of the next slab, computed while this slab's cubes were positioned.
+    next_dmc: SlabDmc,
+    /// `next_dmc` holds slab `dmc.z + 1`.
+    next_ready: bool,
     positioners: Vec<Positioner>,
     /// Marching cubes edge-id maps (x, y edges of two slices, z edges), lazily.
     mc: Vec<Vec<u64>>,
@@ -865,6 +869,8 @@ impl<'a> Pass1<'a> {
             loaded: 0,
             extractor: SlabExtractor::new(grid.dims, params.iso)?,
             dmc: SlabDmc::default(),
+            next_dmc: SlabDmc::default(),
+            next_ready: false,
             positioners: vec![positioner; chunks],
             mc: Vec::new(),
             pool,
@@ -1006,13 +1012,18 @@ impl<'a> Pass1<'a> {
     /// Cube slab c: DMC, positions, vertex ids, quads, sharp candidates.
     fn slab(&mut self, c: usize) -> Result<()> {
         let t0 = Instant::now();
-        self.extractor.extract(&self.scalars, c, &mut self.dmc)?;
+        if self.next_ready && self.next_dmc.z == c {
+            std::mem::swap(&mut self.dmc, &mut self.next_dmc);
+        } else {
+            self.extractor.extract(&self.scalars, c, &mut self.dmc)?;
+        }
+        self.next_ready = false;
         if self.params.method == Method::Mc {
             self.mc_slab(c)?;
             self.report.timings_s.positions += t0.elapsed().as_secs_f64();
             return Ok(());
         }
-        self.position_cubes()?;
+        self.position_cubes(c)?;
         let nx = self.grid.dims[0];
         // Vertex ids and records.
         std::mem::swap(&mut self.prev, &mut self.cur);
@@ -1179,11 +1190,12 @@ impl<'a> Pass1<'a> {
 
     /// Positions every active cube of the slab, split across threads by
     /// contiguous runs of cubes (deterministic: each cube's result depends only
-    /// on the data).
-    fn position_cubes(&mut self) -> Result<()> {
-        let cubes = &self.dmc.cubes;
-        let threads = self.results.len();
-        let per = chunk_len(cubes.len(), threads);
+    /// on the data). Meanwhile, on the same pool, DMC runs on slab c + 1 if its
+    /// slices are loaded (DMC only reads scalars), so the extraction is not a
+    /// serial step between two parallel ones.
+    fn position_cubes(&mut self, c: usize) -> Result<()> {
+        let nz = self.nz();
+        let ahead = c + 2 < nz && self.loaded > (c + 3).min(nz - 1);
         let samples = WindowSamples {
             dims: self.grid.dims,
             scalars: &self.scalars,
@@ -1193,49 +1205,31 @@ impl<'a> Pass1<'a> {
             iso: self.params.iso,
         };
         let dc = self.params.method == Method::Dc;
-        let work = |pos: &mut Positioner,
-                    chunk: &[crate::dmc::ActiveCube],
-                    out: &mut Vec<CubeVertex>|
-         -> Result<()> {
-            out.clear();
-            for cube in chunk {
-                let idx = [
-                    cube.cube[0] as i64,
-                    cube.cube[1] as i64,
-                    cube.cube[2] as i64,
-                ];
-                if cube.patches == 1 || dc {
-                    out.push(pos.position(&samples, idx)?);
-                } else {
-                    let patches = cube.case.patches();
-                    for p in 0..cube.patches as usize {
-                        let x = pos.patch_centroid(&samples, idx, patches.patch_loop(p))?;
-                        out.push(smooth_vertex(x));
-                    }
-                }
+        let cubes = &self.dmc.cubes;
+        let (results, positioners) = (&mut self.results, &mut self.positioners);
+        let (extractor, scalars, next) = (&mut self.extractor, &self.scalars, &mut self.next_dmc);
+        let mut extract_next = || -> Result<()> {
+            if ahead {
+                extractor.extract(scalars, c + 1, next)?;
             }
             Ok(())
         };
-        if threads <= 1 || cubes.len() < 64 {
-            for r in self.results.iter_mut().skip(1) {
-                r.clear();
-            }
-            return work(&mut self.positioners[0], cubes, &mut self.results[0]);
-        }
-        // Chunks beyond the last one used must not hold a previous slab's results.
-        for r in self.results.iter_mut() {
-            r.clear();
-        }
-        let results = &mut self.results;
-        let positioners = &mut self.positioners;
-        let pool = self.pool.as_ref().expect("a pool when threads > 1");
-        pool.install(|| {
-            cubes
-                .par_chunks(per)
-                .zip(results.par_iter_mut())
-                .zip(positioners.par_iter_mut())
-                .try_for_each(|((chunk, out), pos)| work(pos, chunk, out))
-        })
+        let (placed, extracted) = match self.pool.as_ref() {
+            Some(pool) if cubes.len() >= 64 => pool.install(|| {
+                rayon::join(
+                    || position_chunks(cubes, &samples, results, positioners, dc, true),
+                    extract_next,
+                )
+            }),
+            _ => (
+                position_chunks(cubes, &samples, results, positioners, dc, false),
+                extract_next(),
+            ),
+        };
+        placed?;
+        extracted?;
+        self.next_ready = ahead;
+        Ok(())
     }
 
     /// An error, not an unbounded allocation, when the surface-sized tables
@@ -1311,6 +1305,54 @@ impl<'a> Pass1<'a> {
         }
         self.near_sets[slot].1.clear();
     }
+}
+
+/// Positions `cubes` into `results` (one run of cubes per entry, the same
+/// split for any thread count's order of completion); in parallel on the
+/// current rayon pool when `parallel`.
+fn position_chunks(
+    cubes: &[crate::dmc::ActiveCube],
+    samples: &WindowSamples<'_>,
+    results: &mut [Vec<CubeVertex>],
+    positioners: &mut [Positioner],
+    dc: bool,
+    parallel: bool,
+) -> Result<()> {
+    let work = |pos: &mut Positioner,
+                chunk: &[crate::dmc::ActiveCube],
+                out: &mut Vec<CubeVertex>|
+     -> Result<()> {
+        for cube in chunk {
+            let idx = [
+                cube.cube[0] as i64,
+                cube.cube[1] as i64,
+                cube.cube[2] as i64,
+            ];
+            if cube.patches == 1 || dc {
+                out.push(pos.position(samples, idx)?);
+            } else {
+                let patches = cube.case.patches();
+                for p in 0..cube.patches as usize {
+                    let x = pos.patch_centroid(samples, idx, patches.patch_loop(p))?;
+                    out.push(smooth_vertex(x));
+                }
+            }
+        }
+        Ok(())
+    };
+    // Entries beyond the last one used must not hold a previous slab's results.
+    for r in results.iter_mut() {
+        r.clear();
+    }
+    if !parallel || results.len() <= 1 {
+        return work(&mut positioners[0], cubes, &mut results[0]);
+    }
+    let per = chunk_len(cubes.len(), results.len());
+    cubes
+        .par_chunks(per)
+        .zip(results.par_iter_mut())
+        .zip(positioners.par_iter_mut())
+        .try_for_each(|((chunk, out), pos)| work(pos, chunk, out))
 }
 
 fn chunk_len(n: usize, threads: usize) -> usize {
