@@ -22,7 +22,9 @@
 use crate::dmc::{SlabDmc, SlabExtractor};
 use crate::error::{Error, Result};
 use crate::grad::{GradParams, GradStats, GradientStage};
-use crate::mesh::{finalize, ChunkStore, FinalStats, MergeMap, MeshSink, QuadRecord, VertexRecord};
+use crate::mesh::{
+    finalize_on, ChunkStore, FinalStats, MergeMap, MeshSink, QuadRecord, VertexRecord,
+};
 use crate::progress::{Progress, ProgressMode};
 use crate::reach::BitPlane;
 use crate::sharp::select::{
@@ -668,6 +670,7 @@ pub fn extract(
         table,
         near,
         mut report,
+        pool,
         ..
     } = pass;
     report.timings_s.read = read;
@@ -696,7 +699,7 @@ pub fn extract(
         edge: 0,
         corner: 0,
     };
-    let fin: FinalStats = finalize(&store, &merge_map, &mut counting)?;
+    let fin: FinalStats = finalize_on(&store, &merge_map, &mut counting, pool.as_ref())?;
     report.mesh.vertices = fin.vertices;
     report.mesh.triangles = fin.triangles;
     report.mesh.degenerate_removed = fin.degenerate_removed;

@@ -162,13 +162,25 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// `sink`, from `begin` through `finish`. Memory: 2·WINDOW_REACH + 1 decoded
 /// slabs, the duplicate sets of as many slabs and the map.
 pub fn finalize(store: &ChunkStore, map: &MergeMap, sink: &mut dyn MeshSink) -> Result<FinalStats> {
+    finalize_on(store, map, sink, None)
+}
+
+/// [`finalize`], with the triangulation of batches of slabs spread over `pool`
+/// (the output is the same with or without one: slabs are triangulated
+/// independently, then filtered and written in order).
+pub fn finalize_on(
+    store: &ChunkStore,
+    map: &MergeMap,
+    sink: &mut dyn MeshSink,
+    pool: Option<&rayon::ThreadPool>,
+) -> Result<FinalStats> {
     let n_out = check_counts(store, map)?;
     let mut tri = TriangleSpool::create(store)?;
     let mut stats = FinalStats {
         vertices: n_out,
         ..FinalStats::default()
     };
-    triangulate_all(store, map, &mut tri, &mut stats)?;
+    triangulate_all(store, map, &mut tri, &mut stats, pool)?;
     sink.begin(stats.vertices, stats.triangles)?;
     write_vertices(store, map, sink)?;
     tri.replay(stats.triangles, sink)?;
@@ -192,49 +204,99 @@ fn check_counts(store: &ChunkStore, map: &MergeMap) -> Result<u64> {
     Ok(n_out)
 }
 
+/// Slabs triangulated together (in parallel when there is a pool).
+const BATCH_SLABS: usize = 8;
+
+/// One slab's triangles before the duplicate filter: output ids, and whether
+/// the triangle touches a merge target (only those can be duplicates).
+#[derive(Default)]
+struct SlabTriangles {
+    triangles: Vec<([u32; 3], bool)>,
+    degenerate: u64,
+}
+
 /// Sweep 1: every slab's quads → compact triangles on the spool.
 fn triangulate_all(
     store: &ChunkStore,
     map: &MergeMap,
     spool: &mut TriangleSpool,
     stats: &mut FinalStats,
+    pool: Option<&rayon::ThreadPool>,
 ) -> Result<()> {
+    use rayon::prelude::*;
     let mut window = VertexWindow::default();
     let mut dups = DuplicateFilter::default();
-    let mut quads = Vec::new();
-    for z in 0..store.n_slabs() {
-        window.advance(store, z)?;
-        dups.advance();
-        store.read_quads_into(z, &mut quads)?;
-        for q in &quads {
-            triangulate_one(q, z, map, &window, &mut dups, spool, stats)?;
+    let n = store.n_slabs();
+    let mut parts: Vec<Result<SlabTriangles>> = Vec::new();
+    for z0 in (0..n).step_by(BATCH_SLABS) {
+        let z1 = (z0 + BATCH_SLABS).min(n);
+        window.advance(store, z0, z1 - 1)?;
+        let one = |z: usize| triangulate_slab(store, z, map, &window);
+        match pool {
+            Some(p) => p.install(|| {
+                (z0..z1)
+                    .into_par_iter()
+                    .map(one)
+                    .collect_into_vec(&mut parts)
+            }),
+            None => {
+                parts.clear();
+                parts.extend((z0..z1).map(one));
+            }
+        }
+        for part in parts.drain(..) {
+            let part = part?;
+            dups.advance();
+            stats.degenerate_removed += part.degenerate;
+            for (out, touches_target) in part.triangles {
+                if touches_target && !dups.insert(out) {
+                    stats.duplicate_removed += 1;
+                    continue;
+                }
+                spool.push(out)?;
+                stats.triangles += 1;
+            }
         }
     }
     Ok(())
 }
 
-/// Maps, splits and filters one quad, appending its surviving triangles.
+/// Maps and splits slab z's quads (the window must hold slabs z ± WINDOW_REACH).
+fn triangulate_slab(
+    store: &ChunkStore,
+    z: usize,
+    map: &MergeMap,
+    window: &VertexWindow,
+) -> Result<SlabTriangles> {
+    let mut quads = Vec::new();
+    store.read_quads_into(z, &mut quads)?;
+    let mut out = SlabTriangles::default();
+    for q in &quads {
+        triangulate_one(q, z, map, window, &mut out)?;
+    }
+    Ok(out)
+}
+
+/// Maps and splits one quad, appending its surviving triangles.
 fn triangulate_one(
     q: &QuadRecord,
     z: usize,
     map: &MergeMap,
     window: &VertexWindow,
-    dups: &mut DuplicateFilter,
-    spool: &mut TriangleSpool,
-    stats: &mut FinalStats,
+    out: &mut SlabTriangles,
 ) -> Result<()> {
     let ids = q.v.map(|id| map.target(id));
     let mut pos = [[0f32; 3]; 4];
     let mut class = [0u8; 4];
     for i in 0..4 {
         let v = window
-            .get(ids[i])
+            .get_near(ids[i], z)
             .ok_or_else(|| out_of_window(q, ids[i], z))?;
         pos[i] = v.pos;
         class[i] = map.class_override(ids[i]).unwrap_or(v.class);
     }
     let split = triangulate_quad(ids, &pos, class);
-    stats.degenerate_removed += 2 - split.count();
+    out.degenerate += 2 - split.count();
     let tris: &[[usize; 3]] = match &split {
         QuadSplit::None => &[],
         QuadSplit::One(t) => std::slice::from_ref(t),
@@ -242,13 +304,9 @@ fn triangulate_one(
     };
     for t in tris {
         let global = t.map(|i| ids[i]);
-        let out = global.map(|id| (id - map.merged_below(id)) as u32);
-        if global.iter().any(|&id| map.is_target(id)) && !dups.insert(out) {
-            stats.duplicate_removed += 1;
-            continue;
-        }
-        spool.push(out)?;
-        stats.triangles += 1;
+        let compact = global.map(|id| (id - map.merged_below(id)) as u32);
+        let touches = global.iter().any(|&id| map.is_target(id));
+        out.triangles.push((compact, touches));
     }
     Ok(())
 }
@@ -285,7 +343,8 @@ fn write_vertices(store: &ChunkStore, map: &MergeMap, sink: &mut dyn MeshSink) -
     Ok(())
 }
 
-/// Decoded vertex blocks of slabs z−2..z+2, sliding with z; buffers are reused.
+/// Decoded vertex blocks of the slabs a batch's quads reach, sliding with the
+/// batch; buffers are reused.
 #[derive(Default)]
 struct VertexWindow {
     /// (slab z, base id, vertices), increasing z.
@@ -293,17 +352,18 @@ struct VertexWindow {
 }
 
 impl VertexWindow {
-    /// Makes the window hold slabs max(0, z−2) ..= min(z+2, last).
-    fn advance(&mut self, store: &ChunkStore, z: usize) -> Result<()> {
-        let first = z.saturating_sub(WINDOW_REACH);
+    /// Makes the window hold slabs max(0, first − R) ..= min(last + R, end)
+    /// with R = [`WINDOW_REACH`]: what the quads of slabs first ..= last reach.
+    fn advance(&mut self, store: &ChunkStore, first: usize, last: usize) -> Result<()> {
+        let lo = first.saturating_sub(WINDOW_REACH);
         let mut spare = Vec::new();
-        while self.slabs.front().is_some_and(|s| s.0 < first) {
+        while self.slabs.front().is_some_and(|s| s.0 < lo) {
             if let Some((_, _, v)) = self.slabs.pop_front() {
                 spare = v;
             }
         }
-        let mut next = self.slabs.back().map_or(first, |s| s.0 + 1);
-        while next <= z + WINDOW_REACH && next < store.n_slabs() {
+        let mut next = self.slabs.back().map_or(lo, |s| s.0 + 1);
+        while next <= last + WINDOW_REACH && next < store.n_slabs() {
             let mut buf = std::mem::take(&mut spare);
             store.read_vertices_into(next, &mut buf)?;
             self.slabs
@@ -313,12 +373,16 @@ impl VertexWindow {
         Ok(())
     }
 
-    /// The vertex with global id `id`, if it lies in the window.
-    fn get(&self, id: u64) -> Option<&VertexRecord> {
-        self.slabs.iter().find_map(|(_, base, v)| {
-            let i = usize::try_from(id.checked_sub(*base)?).ok()?;
-            v.get(i)
-        })
+    /// The vertex with global id `id`, if it lies in the window in a slab at
+    /// most [`WINDOW_REACH`] from slab `z` (the same rule whatever the batch).
+    fn get_near(&self, id: u64, z: usize) -> Option<&VertexRecord> {
+        // The slabs' id ranges are consecutive and increasing.
+        let k = self.slabs.partition_point(|s| s.1 <= id).checked_sub(1)?;
+        let (slab, base, v) = &self.slabs[k];
+        if slab.abs_diff(z) > WINDOW_REACH {
+            return None;
+        }
+        v.get(usize::try_from(id - base).ok()?)
     }
 }
 
