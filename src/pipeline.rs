@@ -233,6 +233,9 @@ pub struct MeshCounts {
     pub degenerate_removed: u64,
     /// Triangles dropped as duplicates.
     pub duplicate_removed: u64,
+    /// Triangles dropped because merging folded them over another quad or
+    /// doubled a quad into a zero-volume pocket.
+    pub fold_removed: u64,
     /// Active cubes (cubes with a bipolar edge).
     pub active_cubes: u64,
     /// DMC vertices before merging.
@@ -704,6 +707,7 @@ pub fn extract(
     report.mesh.triangles = fin.triangles;
     report.mesh.degenerate_removed = fin.degenerate_removed;
     report.mesh.duplicate_removed = fin.duplicate_removed;
+    report.mesh.fold_removed = fin.fold_removed;
     report.mesh.sharp_edge_vertices = counting.edge;
     report.mesh.sharp_corner_vertices = counting.corner;
     report.timings_s.merge_write = t_fin.elapsed().as_secs_f64();

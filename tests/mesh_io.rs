@@ -185,7 +185,8 @@ fn cube_roundtrips_through_ply() {
             vertices: 8,
             triangles: 12,
             degenerate_removed: 0,
-            duplicate_removed: 0
+            duplicate_removed: 0,
+            fold_removed: 0,
         }
     );
     let (vs, ts) = read_ply(&path).unwrap();
@@ -247,10 +248,9 @@ fn merging_removes_degenerate_triangles_and_reindexes() {
     assert!(sets.contains(&[0, 1, 2]));
 }
 
-#[test]
-fn duplicates_across_slabs_are_removed() {
-    // Quad A = (0,1,2,3) in slab 1; quad B = (2,1,4,5) in slab 2 folds exactly onto
-    // A once 4 → 0 and 5 → 3 merge (targets one slab below the merged vertices).
+/// Quad A = (0,1,2,3) in slab 1 and quad B in slab 2 that lands exactly on A
+/// once 4 → 0 and 5 → 3 merge (targets one slab below the merged vertices).
+fn two_quads_on_the_same_vertices(b: QuadRecord, path: &std::path::Path) -> FinalStats {
     let tmp = tempfile::tempdir().unwrap();
     let mut s = ChunkStore::create(Some(tmp.path())).unwrap();
     let v = |x: f32, y: f32, z: f32| VertexRecord {
@@ -265,16 +265,22 @@ fn duplicates_across_slabs_are_removed() {
         &[a],
     )
     .unwrap();
-    let b = QuadRecord { v: [2, 1, 4, 5] };
     s.write_slab(2, &[v(0., 0., 2.), v(0., 1., 2.)], &[b])
         .unwrap();
     let map = MergeMap::from_pairs(vec![(4, 0), (5, 3)], vec![]).unwrap();
+    write_mesh(&s, &map, path)
+}
+
+#[test]
+fn a_same_oriented_twin_quad_is_a_duplicate() {
+    let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("dup.obj");
-    let stats = write_mesh(&s, &map, &path);
+    // B = (4,1,2,5) → (0,1,2,3): A again, the same way round.
+    let stats = two_quads_on_the_same_vertices(QuadRecord { v: [4, 1, 2, 5] }, &path);
     assert_eq!(stats.vertices, 4);
     assert_eq!(stats.triangles, 2);
     assert_eq!(stats.duplicate_removed, 2);
-    assert_eq!(stats.degenerate_removed, 0);
+    assert_eq!(stats.fold_removed, 0);
     let (vs, ts) = parse_obj(&path);
     assert_eq!(vs.len(), 4);
     assert_eq!(
@@ -282,6 +288,19 @@ fn duplicates_across_slabs_are_removed() {
         vec![[0, 1, 2], [0, 2, 3]],
         "A kept with its orientation"
     );
+}
+
+#[test]
+fn an_opposite_twin_quad_is_a_fold_and_both_go() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("fold.obj");
+    // B = (2,1,4,5) → (2,1,0,3): A reversed, a zero-area fold.
+    let stats = two_quads_on_the_same_vertices(QuadRecord { v: [2, 1, 4, 5] }, &path);
+    assert_eq!(stats.triangles, 0);
+    assert_eq!(stats.fold_removed, 4);
+    assert_eq!(stats.duplicate_removed, 0);
+    let (_, ts) = parse_obj(&path);
+    assert!(ts.is_empty());
 }
 
 #[test]

@@ -21,7 +21,7 @@ use super::{
     too_many_vertices, ChunkStore, MergeMap, MeshSink, QuadRecord, VertexRecord, MAX_VERTICES,
 };
 use crate::error::{Error, Result};
-use std::collections::{HashSet, VecDeque};
+use std::collections::{HashMap, VecDeque};
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 
 /// zstd level of the temporary triangle stream.
@@ -43,6 +43,9 @@ pub struct FinalStats {
     pub degenerate_removed: u64,
     /// Triangles not written because an earlier triangle had the same vertex set.
     pub duplicate_removed: u64,
+    /// Triangles not written because merging gave two triangles the same
+    /// vertices facing opposite ways (a zero-area fold): both are dropped.
+    pub fold_removed: u64,
 }
 
 /// How one quad splits into triangles, as corner indices 0..4 of the quad.
@@ -207,12 +210,106 @@ fn check_counts(store: &ChunkStore, map: &MergeMap) -> Result<u64> {
 /// Slabs triangulated together (in parallel when there is a pool).
 const BATCH_SLABS: usize = 8;
 
-/// One slab's triangles before the duplicate filter: output ids, and whether
-/// the triangle touches a merge target (only those can be duplicates).
+/// One slab's triangles before the final filters: output ids, and whether the
+/// triangle touches a merge target (only those can be duplicates or pairs).
 #[derive(Default)]
 struct SlabTriangles {
+    z: usize,
     triangles: Vec<([u32; 3], bool)>,
     degenerate: u64,
+}
+
+/// Slabs on either side whose triangles can share all three vertices with one
+/// of slab z's after merging (targets lie within WINDOW_REACH of the merged
+/// vertices, on either side).
+const PAIR_REACH: usize = 2 * WINDOW_REACH;
+
+/// The triangles touching a merge target in a window of slabs, by vertex set.
+///
+/// Merging can give two triangles the same three vertices. With the same
+/// orientation one is a duplicate and is dropped; with opposite orientations
+/// they are a fold of zero area — the surface runs there and straight back —
+/// and both are dropped, which leaves their edges with two triangles each
+/// instead of three or four (paper Section 5 does not discuss either case).
+#[derive(Default)]
+struct SameVertexTriangles {
+    /// Sorted vertex set → (slab, index in slab, orientation, still alive).
+    sets: HashMap<[u32; 3], Vec<Instance>>,
+}
+
+/// One triangle of [`SameVertexTriangles`]: (slab, index in slab,
+/// orientation, still alive).
+type Instance = (usize, usize, bool, bool);
+
+/// What [`SameVertexTriangles::decide`] says of a triangle.
+#[derive(Debug, PartialEq, Eq)]
+enum Fate {
+    Write,
+    Duplicate,
+    Cancelled,
+}
+
+impl SameVertexTriangles {
+    /// The sorted vertex set and the orientation (true if `t` is an even
+    /// permutation of it).
+    fn key(t: [u32; 3]) -> ([u32; 3], bool) {
+        let k = (0..3).min_by_key(|&i| t[i]).unwrap_or(0);
+        let (a, b) = (t[(k + 1) % 3], t[(k + 2) % 3]);
+        let mut s = t;
+        s.sort_unstable();
+        (s, a < b)
+    }
+
+    fn add(&mut self, part: &SlabTriangles) {
+        for (i, &(t, touches)) in part.triangles.iter().enumerate() {
+            if touches {
+                let (s, o) = Self::key(t);
+                self.sets.entry(s).or_default().push((part.z, i, o, true));
+            }
+        }
+    }
+
+    fn remove(&mut self, part: &SlabTriangles) {
+        for &(t, touches) in &part.triangles {
+            if touches {
+                let (s, _) = Self::key(t);
+                if let Some(v) = self.sets.get_mut(&s) {
+                    v.retain(|e| e.0 != part.z);
+                    if v.is_empty() {
+                        self.sets.remove(&s);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Decides triangle `i` of slab `z`, in write order: an earlier opposite
+    /// partner already cancelled it; else a live opposite one (later in the
+    /// window) cancels with it; else a live same-oriented one written before
+    /// makes it a duplicate.
+    fn decide(&mut self, z: usize, i: usize, t: [u32; 3]) -> Fate {
+        let (s, o) = Self::key(t);
+        let Some(v) = self.sets.get_mut(&s) else {
+            return Fate::Write;
+        };
+        let Some(me) = v.iter().position(|e| e.0 == z && e.1 == i) else {
+            return Fate::Write;
+        };
+        if !v[me].3 {
+            return Fate::Cancelled;
+        }
+        if let Some(p) = (0..v.len()).find(|&k| k != me && v[k].3 && v[k].2 != o) {
+            v[p].3 = false;
+            v[me].3 = false;
+            return Fate::Cancelled;
+        }
+        let earlier = |e: &Instance| (e.0, e.1) < (z, i);
+        if v.iter().any(|e| e.3 && e.2 == o && earlier(e)) {
+            v[me].3 = false;
+            return Fate::Duplicate;
+        }
+        Fate::Write
+    }
 }
 
 /// Sweep 1: every slab's quads → compact triangles on the spool.
@@ -225,9 +322,13 @@ fn triangulate_all(
 ) -> Result<()> {
     use rayon::prelude::*;
     let mut window = VertexWindow::default();
-    let mut dups = DuplicateFilter::default();
     let n = store.n_slabs();
     let mut parts: Vec<Result<SlabTriangles>> = Vec::new();
+    // Triangulated slabs not yet written: slab z is written once slabs up to
+    // z + PAIR_REACH are known (and those before z − PAIR_REACH forgotten).
+    let mut pending: VecDeque<SlabTriangles> = VecDeque::new();
+    let mut written: VecDeque<SlabTriangles> = VecDeque::new();
+    let mut same = SameVertexTriangles::default();
     for z0 in (0..n).step_by(BATCH_SLABS) {
         let z1 = (z0 + BATCH_SLABS).min(n);
         window.advance(store, z0, z1 - 1)?;
@@ -246,16 +347,49 @@ fn triangulate_all(
         }
         for part in parts.drain(..) {
             let part = part?;
-            dups.advance();
-            stats.degenerate_removed += part.degenerate;
-            for (out, touches_target) in part.triangles {
-                if touches_target && !dups.insert(out) {
-                    stats.duplicate_removed += 1;
-                    continue;
+            same.add(&part);
+            pending.push_back(part);
+        }
+        while pending
+            .front()
+            .is_some_and(|p| p.z + PAIR_REACH < z1 || z1 == n)
+        {
+            let Some(part) = pending.pop_front() else {
+                break;
+            };
+            while written.front().is_some_and(|w| w.z + PAIR_REACH < part.z) {
+                if let Some(w) = written.pop_front() {
+                    same.remove(&w);
                 }
+            }
+            write_slab_triangles(&part, &mut same, spool, stats)?;
+            written.push_back(part);
+        }
+    }
+    Ok(())
+}
+
+/// Filters slab `part`'s triangles in order and appends the survivors.
+fn write_slab_triangles(
+    part: &SlabTriangles,
+    same: &mut SameVertexTriangles,
+    spool: &mut TriangleSpool,
+    stats: &mut FinalStats,
+) -> Result<()> {
+    stats.degenerate_removed += part.degenerate;
+    for (i, &(out, touches_target)) in part.triangles.iter().enumerate() {
+        let fate = if touches_target {
+            same.decide(part.z, i, out)
+        } else {
+            Fate::Write
+        };
+        match fate {
+            Fate::Write => {
                 spool.push(out)?;
                 stats.triangles += 1;
             }
+            Fate::Duplicate => stats.duplicate_removed += 1,
+            Fate::Cancelled => stats.fold_removed += 1,
         }
     }
     Ok(())
@@ -270,7 +404,10 @@ fn triangulate_slab(
 ) -> Result<SlabTriangles> {
     let mut quads = Vec::new();
     store.read_quads_into(z, &mut quads)?;
-    let mut out = SlabTriangles::default();
+    let mut out = SlabTriangles {
+        z,
+        ..SlabTriangles::default()
+    };
     for q in &quads {
         triangulate_one(q, z, map, window, &mut out)?;
     }
@@ -302,11 +439,10 @@ fn triangulate_one(
         QuadSplit::One(t) => std::slice::from_ref(t),
         QuadSplit::Two(ts) => ts,
     };
+    let compact = ids.map(|id| (id - map.merged_below(id)) as u32);
+    let touches = ids.iter().any(|&id| map.is_target(id));
     for t in tris {
-        let global = t.map(|i| ids[i]);
-        let compact = global.map(|id| (id - map.merged_below(id)) as u32);
-        let touches = global.iter().any(|&id| map.is_target(id));
-        out.triangles.push((compact, touches));
+        out.triangles.push((t.map(|i| compact[i]), touches));
     }
     Ok(())
 }
@@ -383,38 +519,6 @@ impl VertexWindow {
             return None;
         }
         v.get(usize::try_from(id - base).ok()?)
-    }
-}
-
-/// Triangles that touch a merge target, per slab, for the last 2·WINDOW_REACH + 1 slabs.
-///
-/// Only such triangles can be duplicates, and two duplicates share a target t,
-/// so both come from quads of slabs within t's slab ± 2: four slabs apart at most.
-#[derive(Default)]
-struct DuplicateFilter {
-    sets: VecDeque<HashSet<[u32; 3]>>,
-}
-
-impl DuplicateFilter {
-    /// Starts a new slab, forgetting the oldest one.
-    fn advance(&mut self) {
-        let mut set = if self.sets.len() > 2 * WINDOW_REACH {
-            self.sets.pop_front().unwrap_or_default()
-        } else {
-            HashSet::new()
-        };
-        set.clear();
-        self.sets.push_back(set);
-    }
-
-    /// Records `t` (by vertex set); false if it was seen before.
-    fn insert(&mut self, t: [u32; 3]) -> bool {
-        let mut key = t;
-        key.sort_unstable();
-        if self.sets.iter().any(|s| s.contains(&key)) {
-            return false;
-        }
-        self.sets.back_mut().is_some_and(|s| s.insert(key))
     }
 }
 
@@ -579,18 +683,58 @@ mod tests {
         assert_eq!(min_angle([0., 0., 0.], [0., 0., 0.], [0., 1., 0.]), 0.0);
     }
 
-    #[test]
-    fn duplicate_filter_forgets_after_the_window() {
-        let mut d = DuplicateFilter::default();
-        d.advance();
-        assert!(d.insert([1, 2, 3]));
-        assert!(!d.insert([3, 1, 2]), "same vertex set");
-        for _ in 0..2 * WINDOW_REACH {
-            d.advance();
-            assert!(!d.insert([2, 3, 1]));
+    fn slab(z: usize, tris: &[[u32; 3]]) -> SlabTriangles {
+        SlabTriangles {
+            z,
+            triangles: tris.iter().map(|&t| (t, true)).collect(),
+            degenerate: 0,
         }
-        d.advance();
-        assert!(d.insert([1, 2, 3]), "forgotten after the window");
-        assert!(d.sets.len() <= 2 * WINDOW_REACH + 1);
+    }
+
+    #[test]
+    fn same_vertex_triangles_duplicates_keep_one_and_opposite_pairs_cancel() {
+        let mut s = SameVertexTriangles::default();
+        // Slab 0: a triangle, its rotation (same orientation), and a lone one.
+        let a = slab(0, &[[1, 2, 3], [3, 1, 2], [7, 8, 9]]);
+        // Slab 2: the first triangle reversed, and the lone one reversed twice.
+        let b = slab(2, &[[2, 1, 3], [9, 8, 7], [8, 7, 9]]);
+        s.add(&a);
+        s.add(&b);
+        let fates: Vec<Fate> = [(0, 0, [1, 2, 3]), (0, 1, [3, 1, 2]), (0, 2, [7, 8, 9])]
+            .into_iter()
+            .chain([(2, 0, [2, 1, 3]), (2, 1, [9, 8, 7]), (2, 2, [8, 7, 9])])
+            .map(|(z, i, t)| s.decide(z, i, t))
+            .collect();
+        // [1,2,3] cancels with the reversed [2,1,3]; its rotation [3,1,2] then
+        // has no live partner left and no earlier live twin: it is written.
+        // [7,8,9] cancels with [9,8,7]; [8,7,9] is left alone.
+        assert_eq!(
+            fates,
+            [
+                Fate::Cancelled,
+                Fate::Write,
+                Fate::Cancelled,
+                Fate::Cancelled,
+                Fate::Cancelled,
+                Fate::Write
+            ]
+        );
+        s.remove(&a);
+        s.remove(&b);
+        assert!(
+            s.sets.is_empty(),
+            "forgotten when the slabs leave the window"
+        );
+    }
+
+    #[test]
+    fn a_same_oriented_twin_is_a_duplicate() {
+        let mut s = SameVertexTriangles::default();
+        let a = slab(0, &[[4, 5, 6]]);
+        let b = slab(1, &[[5, 6, 4]]);
+        s.add(&a);
+        s.add(&b);
+        assert_eq!(s.decide(0, 0, [4, 5, 6]), Fate::Write);
+        assert_eq!(s.decide(1, 0, [5, 6, 4]), Fate::Duplicate);
     }
 }
