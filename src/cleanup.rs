@@ -1,14 +1,26 @@
-//! Temporary files to remove on every exit path, including SIGINT and SIGTERM.
+//! Temporary files to remove on every exit path, including signals.
 //!
-//! Every temporary file crease creates is registered here; a signal handler
-//! installed by [`install_signal_handlers`] removes all registered files and exits
-//! with status 130 (SIGINT) or 143 (SIGTERM), so a killed run leaves nothing behind.
+//! Every temporary file crease creates is registered here. The handlers that
+//! [`install_signal_handlers`] installs remove all registered files, say on
+//! stderr what happened, and exit:
+//!
+//! | signal | cause | exit |
+//! | --- | --- | --- |
+//! | SIGINT, SIGTERM, SIGHUP | interrupted or killed job | 128 + signal (130, 143, 129) |
+//! | SIGBUS | a memory-mapped input shrank (or its disk failed) while being read | 2 |
+//!
+//! SIGXFSZ (a write past the file-size limit, `ulimit -f`) is ignored instead,
+//! so the write fails with `EFBIG` and is reported like a full disk, through the
+//! ordinary error path that removes the temporary files.
 
 use std::ffi::CString;
 use std::path::Path;
 use std::sync::Mutex;
 
 static REGISTRY: Mutex<Vec<CString>> = Mutex::new(Vec::new());
+
+/// The memory-mapped input file being read, named by the SIGBUS message.
+static MAPPED: Mutex<Option<CString>> = Mutex::new(None);
 
 /// Remembers `path` for removal if the process is interrupted.
 pub fn register(path: &Path) {
@@ -28,7 +40,25 @@ pub fn unregister(path: &Path) {
     }
 }
 
-extern "C" fn on_signal(sig: libc::c_int) {
+/// Records the memory-mapped input file (`None` when nothing is mapped), so
+/// that a SIGBUS raised by touching its pages names it.
+pub fn set_mapped_input(path: Option<&Path>) {
+    let c = path.and_then(|p| CString::new(p.as_os_str().as_encoded_bytes()).ok());
+    if let Ok(mut m) = MAPPED.lock() {
+        *m = c;
+    }
+}
+
+/// Writes `bytes` to stderr from a signal handler (async-signal-safe).
+fn write_stderr(bytes: &[u8]) {
+    // SAFETY: write(2) is async-signal-safe; the buffer is valid for its length.
+    unsafe {
+        libc::write(2, bytes.as_ptr().cast(), bytes.len());
+    }
+}
+
+/// Removes every registered temporary file (from a signal handler).
+fn remove_registered() {
     // try_lock: never block inside a signal handler; if another thread holds the
     // lock we still exit (the files may then survive, which is very unlikely).
     if let Ok(r) = REGISTRY.try_lock() {
@@ -39,16 +69,56 @@ extern "C" fn on_signal(sig: libc::c_int) {
             }
         }
     }
+}
+
+extern "C" fn on_signal(sig: libc::c_int) {
+    remove_registered();
+    let msg: &[u8] = match sig {
+        libc::SIGINT => {
+            b"crease: interrupted (SIGINT): stopped, no output written, temporary files removed\n"
+        }
+        libc::SIGTERM => {
+            b"crease: terminated (SIGTERM): stopped, no output written, temporary files removed\n"
+        }
+        _ => b"crease: hangup (SIGHUP): stopped, no output written, temporary files removed\n",
+    };
+    write_stderr(msg);
     // SAFETY: _exit is async-signal-safe.
     unsafe { libc::_exit(128 + sig) }
 }
 
-/// Installs SIGINT/SIGTERM handlers that remove registered temporary files.
+extern "C" fn on_sigbus(_sig: libc::c_int) {
+    remove_registered();
+    write_stderr(b"crease: error: ");
+    if let Ok(m) = MAPPED.try_lock() {
+        if let Some(p) = m.as_ref() {
+            write_stderr(p.as_bytes());
+            write_stderr(b": ");
+        }
+    }
+    write_stderr(
+        b"the memory-mapped input shrank while being read, or its disk failed (SIGBUS): \
+          stopped, no output written, temporary files removed\n",
+    );
+    // SAFETY: _exit is async-signal-safe.
+    unsafe { libc::_exit(2) }
+}
+
+/// Installs the handlers of the table above: SIGINT/SIGTERM/SIGHUP and SIGBUS
+/// remove registered temporary files and exit; SIGXFSZ is ignored.
 pub fn install_signal_handlers() {
-    // SAFETY: `on_signal` only calls async-signal-safe functions (unlink, _exit)
-    // and a non-blocking try_lock.
+    // SAFETY: the handlers only call async-signal-safe functions (unlink,
+    // write, _exit) and non-blocking try_locks; SIG_IGN is always valid.
     unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+        for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+            let old = libc::signal(sig, on_signal as *const () as libc::sighandler_t);
+            // A signal the parent ignores stays ignored (`nohup`, `cmd &` in a
+            // script): only SIGTERM is always handled.
+            if old == libc::SIG_IGN && sig != libc::SIGTERM {
+                libc::signal(sig, libc::SIG_IGN);
+            }
+        }
+        libc::signal(libc::SIGBUS, on_sigbus as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
     }
 }

@@ -25,8 +25,9 @@ impl AtomicFile {
             .ok_or_else(|| Error::Usage(format!("{}: not a file name", dest.display())))?
             .to_string_lossy()
             .to_string();
+        check_destination(&dest)?;
         let tmp = dest.with_file_name(format!(".{name}.crease-tmp-{}", std::process::id()));
-        let file = File::create(&tmp).map_err(|e| Error::io(&dest, e))?;
+        let file = File::create(&tmp).map_err(|e| create_error(&dest, e))?;
         crate::cleanup::register(&tmp);
         Ok(AtomicFile {
             dest,
@@ -40,17 +41,22 @@ impl AtomicFile {
         &self.dest
     }
 
-    /// Flushes, syncs and renames the file into place.
+    /// Flushes, syncs and renames the file into place. On any failure the
+    /// temporary file is removed and the destination is left as it was.
     pub fn commit(mut self) -> Result<()> {
         let w = self.writer.take().expect("writer present until commit");
-        let file = w
+        let done = w
             .into_inner()
-            .map_err(|e| Error::io(&self.dest, e.into_error()))?;
-        file.sync_all().map_err(|e| Error::io(&self.dest, e))?;
-        drop(file);
-        std::fs::rename(&self.tmp, &self.dest).map_err(|e| Error::io(&self.dest, e))?;
+            .map_err(|e| Error::io(&self.dest, e.into_error()))
+            .and_then(|file| file.sync_all().map_err(|e| Error::io(&self.dest, e)))
+            .and_then(|()| {
+                std::fs::rename(&self.tmp, &self.dest).map_err(|e| Error::io(&self.dest, e))
+            });
+        if done.is_err() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
         crate::cleanup::unregister(&self.tmp);
-        Ok(())
+        done
     }
 }
 
@@ -72,5 +78,39 @@ impl Drop for AtomicFile {
             let _ = std::fs::remove_file(&self.tmp);
             crate::cleanup::unregister(&self.tmp);
         }
+    }
+}
+
+/// Checks up front that `dest` can be an output file: not a directory, and in
+/// a directory that exists — so a long run does not fail only at its end.
+pub fn check_destination(dest: &Path) -> Result<()> {
+    if dest.is_dir() {
+        return Err(Error::Usage(format!(
+            "{}: is a directory; give a file name for the output",
+            dest.display()
+        )));
+    }
+    match dest.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(d) if !d.is_dir() => Err(missing_dir(dest, d)),
+        _ => Ok(()),
+    }
+}
+
+/// The usage error for an output in a directory that does not exist.
+fn missing_dir(dest: &Path, dir: &Path) -> Error {
+    Error::Usage(format!(
+        "{}: cannot write the output: directory {} does not exist",
+        dest.display(),
+        dir.display()
+    ))
+}
+
+/// The error for a temporary output file that cannot be created: a missing
+/// directory is named as such (it is the user's path, exit 2); anything else
+/// (permissions, a full disk) stays an I/O error.
+fn create_error(dest: &Path, e: std::io::Error) -> Error {
+    match dest.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(d) if e.kind() == std::io::ErrorKind::NotFound && !d.is_dir() => missing_dir(dest, d),
+        _ => Error::io(dest, e),
     }
 }

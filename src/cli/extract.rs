@@ -105,6 +105,9 @@ pub struct ExtractArgs {
 
 /// Runs `crease extract`.
 pub fn run(args: ExtractArgs) -> Result<()> {
+    for path in [&args.report, &args.edges].into_iter().flatten() {
+        crease::output::check_destination(path)?;
+    }
     let params = build_params(&args)?;
     let edge_params = edge_params(&args)?;
     let truth = args.sharp.read_truth()?;

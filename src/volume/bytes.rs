@@ -427,35 +427,49 @@ impl MappedSource {
 
     /// Maps the window starting at slice `z`, after unmapping the previous one.
     fn map_window(&mut self, z: usize) -> Result<()> {
-        self.window = None; // unmap first, so two windows are never resident at once
+        self.release(); // unmap first, so two windows are never resident at once
         let nz = self.info.grid.dims[2];
         let count = self.slices_per_window.min(nz - z);
         let offset = self.data_start + (z as u64) * (self.slice_bytes as u64);
         let len = count * self.slice_bytes;
+        self.check_size(z + count - 1)?;
+        // SAFETY: the file is open read-only and was just checked to extend past
+        // the mapped range; memmap2 aligns the offset to a page itself. A file
+        // truncated by another process while mapped is caught per slice by
+        // `check_size` before its pages are touched; in the remaining race the
+        // SIGBUS handler of `crate::cleanup` reports it and removes temporary files.
+        let map = unsafe { MmapOptions::new().offset(offset).len(len).map(&self.file) }
+            .map_err(|e| Error::io(&self.path, e))?;
+        #[cfg(unix)]
+        let _ = map.advise(memmap2::Advice::Sequential);
+        crate::cleanup::set_mapped_input(Some(&self.path));
+        self.window = Some((z, map));
+        Ok(())
+    }
+
+    /// Errors unless the file still holds every byte of slices up to `last`
+    /// (one `fstat`): a file that shrank while being read is a clear error
+    /// instead of a SIGBUS on its mapped pages.
+    fn check_size(&self, last: usize) -> Result<()> {
+        let end = self.data_start + (last as u64 + 1) * (self.slice_bytes as u64);
         let size = self
             .file
             .metadata()
             .map_err(|e| Error::io(&self.path, e))?
             .len();
-        if size < offset + len as u64 {
+        if size < end {
             return Err(Error::input(
                 &self.path,
-                format!(
-                    "the file shrank to {size} bytes while being read (slice {z} ends at byte {})",
-                    offset + len as u64
-                ),
+                format!("the file shrank to {size} bytes while being read (slice {last} ends at byte {end})"),
             ));
         }
-        // SAFETY: the file is open read-only and was just checked to extend past
-        // the mapped range; memmap2 aligns the offset to a page itself. Like every
-        // reader of mapped files, we rely on no other process truncating the file
-        // while it is mapped.
-        let map = unsafe { MmapOptions::new().offset(offset).len(len).map(&self.file) }
-            .map_err(|e| Error::io(&self.path, e))?;
-        #[cfg(unix)]
-        let _ = map.advise(memmap2::Advice::Sequential);
-        self.window = Some((z, map));
         Ok(())
+    }
+
+    /// Unmaps the current window.
+    fn release(&mut self) {
+        self.window = None;
+        crate::cleanup::set_mapped_input(None);
     }
 
     /// Number of slices per mapped window (for tests and diagnostics).
@@ -473,7 +487,9 @@ impl SliceSource for MappedSource {
         let z = self.z;
         check_request(&self.info, z, out)?;
         let held = matches!(&self.window, Some((first, _)) if z < first + self.slices_per_window);
-        if !held {
+        if held {
+            self.check_size(z)?;
+        } else {
             self.map_window(z)?;
         }
         if let Some((first, map)) = &self.window {
@@ -487,7 +503,7 @@ impl SliceSource for MappedSource {
         }
         self.z += 1;
         if self.z == self.info.grid.dims[2] {
-            self.window = None; // done: release the mapping right away
+            self.release(); // done: release the mapping right away
         }
         Ok(())
     }
