@@ -12,7 +12,12 @@
 //! SIGXFSZ (a write past the file-size limit, `ulimit -f`) is ignored instead,
 //! so the write fails with `EFBIG` and is reported like a full disk, through the
 //! ordinary error path that removes the temporary files.
+//!
+//! [`OomExit`], the binary's global allocator, does the same for an allocation
+//! the system refuses (slices too large for the machine): a message, the
+//! temporary files removed, exit 1 — instead of an abort with a backtrace.
 
+use std::alloc::{GlobalAlloc, Layout, System};
 use std::ffi::CString;
 use std::path::Path;
 use std::sync::Mutex;
@@ -120,5 +125,77 @@ pub fn install_signal_handlers() {
         }
         libc::signal(libc::SIGBUS, on_sigbus as *const () as libc::sighandler_t);
         libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+    }
+}
+
+/// The system allocator, except that a refused allocation ends the process
+/// cleanly: "crease: error: out of memory ...", temporary files removed, exit 1.
+///
+/// Installed by the binary (`#[global_allocator]`); the library does not
+/// impose it. It turns `try_reserve` failures into that exit too, which for a
+/// command-line run is the same outcome as the error they would return.
+pub struct OomExit;
+
+/// Writes `n` in decimal to stderr without allocating.
+fn write_decimal(mut n: usize) {
+    let mut buf = [0u8; 20];
+    let mut i = buf.len();
+    loop {
+        i -= 1;
+        buf[i] = b'0' + (n % 10) as u8;
+        n /= 10;
+        if n == 0 {
+            break;
+        }
+    }
+    write_stderr(&buf[i..]);
+}
+
+/// Reports a refused allocation of `size` bytes, removes temporary files, exits 1.
+fn out_of_memory(size: usize) -> ! {
+    remove_registered();
+    write_stderr(b"crease: error: out of memory: an allocation of ");
+    write_decimal(size);
+    write_stderr(
+        b" bytes was refused (are the volume's slices too large for this machine?): \
+          stopped, no output written, temporary files removed\n",
+    );
+    // SAFETY: _exit is always safe to call; it does not return.
+    unsafe { libc::_exit(1) }
+}
+
+// SAFETY: every call is forwarded to `System` with the same arguments; a null
+// result never returns to the caller (the process exits).
+unsafe impl GlobalAlloc for OomExit {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        // SAFETY: forwarded unchanged; the caller upholds `alloc`'s contract.
+        let p = unsafe { System.alloc(layout) };
+        if p.is_null() {
+            out_of_memory(layout.size());
+        }
+        p
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        // SAFETY: as for `alloc`.
+        let p = unsafe { System.alloc_zeroed(layout) };
+        if p.is_null() {
+            out_of_memory(layout.size());
+        }
+        p
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        // SAFETY: as for `alloc`; `ptr` came from this allocator (= System).
+        let p = unsafe { System.realloc(ptr, layout, new_size) };
+        if p.is_null() {
+            out_of_memory(new_size);
+        }
+        p
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: `ptr` came from this allocator (= System) with `layout`.
+        unsafe { System.dealloc(ptr, layout) }
     }
 }

@@ -4,6 +4,10 @@ mod cli;
 
 use clap::Parser;
 
+/// A refused allocation ends the run with a message and cleanup, not an abort.
+#[global_allocator]
+static ALLOC: crease::cleanup::OomExit = crease::cleanup::OomExit;
+
 fn main() {
     crease::cleanup::install_signal_handlers();
     let args = cli::Cli::parse();
