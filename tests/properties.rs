@@ -171,12 +171,17 @@ fn spacing() -> impl Strategy<Value = [f64; 3]> {
 }
 
 /// Random samples: u8 noise (plateaus and exact hits of the isovalue), or f32
-/// noise with an occasional NaN.
+/// noise with an occasional NaN or ±infinity.
 fn samples(n: usize) -> impl Strategy<Value = Vec<f32>> {
     prop_oneof![
         prop::collection::vec(any::<u8>().prop_map(f32::from), n),
         prop::collection::vec(
-            prop_oneof![20 => -1000.0f32..1000.0, 1 => Just(f32::NAN)],
+            prop_oneof![
+                40 => -1000.0f32..1000.0,
+                2 => Just(f32::NAN),
+                1 => Just(f32::INFINITY),
+                1 => Just(f32::NEG_INFINITY)
+            ],
             n
         ),
     ]
