@@ -383,8 +383,11 @@ fn missing_unwritable_and_directory_outputs() {
     let out = extract_cmd(vol, &mesh, &area.out.join("no-such-tmp"), &[])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(1));
-    assert_clean_failure(&out, 1, &["no-such-tmp", "No such file or directory"]);
+    assert_clean_failure(
+        &out,
+        2,
+        &["no-such-tmp", "temporary directory", "does not exist"],
+    );
     area.assert_clean("missing --temp-dir");
 
     // An unwritable output directory: a read-only mount as root (root ignores

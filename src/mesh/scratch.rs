@@ -23,6 +23,12 @@ impl ScratchFile {
         let dir = dir
             .map(Path::to_path_buf)
             .unwrap_or_else(std::env::temp_dir);
+        if !dir.is_dir() {
+            return Err(Error::Usage(format!(
+                "{}: the temporary directory (--temp-dir, or TMPDIR) does not exist or is not a directory",
+                dir.display()
+            )));
+        }
         loop {
             let n = COUNTER.fetch_add(1, Ordering::Relaxed);
             let path = dir.join(format!("crease-{}-{n}-{kind}.tmp", std::process::id()));
