@@ -439,6 +439,9 @@ impl<R: BufRead> PlyReader<R> {
     /// element is exhausted or already behind us.
     fn seek_element(&mut self, target: usize) -> Result<bool> {
         while self.elem < target {
+            if self.header.elements[self.elem].properties.is_empty() {
+                self.left = 0; // records of no properties take no bytes: skip all at once
+            }
             while self.left > 0 {
                 self.read_record()?;
             }
