@@ -119,6 +119,9 @@ pub struct ExtractArgs {
 
 /// Runs `crease extract`.
 pub fn run(args: ExtractArgs) -> Result<()> {
+    for path in [&args.report, &args.edges].into_iter().flatten() {
+        crease::output::check_destination(path)?;
+    }
     let params = build_params(&args)?;
     let edge_params = edge_params(&args)?.map(|p| SharpEdgeParams {
         memory_budget: edge_budget(p.memory_budget, params.memory_limit),
