@@ -18,7 +18,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 secs=${1:-600}
 shift || true
-all=(nrrd_header metaimage_header ply_reader nrrd_gzip raw_zstd extract)
+all=(nrrd_header metaimage_header ply_reader nrrd_gzip raw_zstd extract vgi_header tiff_file file_names)
 targets=("${@:-${all[@]}}")
 work=${FUZZ_WORK:-/tmp/crease-fuzz-work}
 mkdir -p "$work"
