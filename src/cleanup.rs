@@ -8,6 +8,7 @@
 //! | --- | --- | --- |
 //! | SIGINT, SIGTERM, SIGHUP | interrupted or killed job | 128 + signal (130, 143, 129) |
 //! | SIGBUS | a memory-mapped input shrank (or its disk failed) while being read | 2 |
+//! | SIGPIPE | the reader of stdout went away (`crease info … \| head`) | 141, silently |
 //!
 //! SIGXFSZ (a write past the file-size limit, `ulimit -f`) is ignored instead,
 //! so the write fails with `EFBIG` and is reported like a full disk, through the
@@ -109,6 +110,14 @@ extern "C" fn on_sigbus(_sig: libc::c_int) {
     unsafe { libc::_exit(2) }
 }
 
+extern "C" fn on_sigpipe(sig: libc::c_int) {
+    // The reader of our output is gone: like any Unix filter, stop quietly
+    // (Rust's default, an ignored SIGPIPE, made `println!` panic instead).
+    remove_registered();
+    // SAFETY: _exit is async-signal-safe.
+    unsafe { libc::_exit(128 + sig) }
+}
+
 /// Installs the handlers of the table above: SIGINT/SIGTERM/SIGHUP and SIGBUS
 /// remove registered temporary files and exit; SIGXFSZ is ignored.
 pub fn install_signal_handlers() {
@@ -124,6 +133,7 @@ pub fn install_signal_handlers() {
             }
         }
         libc::signal(libc::SIGBUS, on_sigbus as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGPIPE, on_sigpipe as *const () as libc::sighandler_t);
         libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
     }
 }

@@ -422,3 +422,43 @@ fn missing_unwritable_and_directory_outputs() {
     let left: Vec<_> = std::fs::read_dir(&area.tmp).unwrap().collect();
     assert!(left.is_empty(), "{left:?}");
 }
+
+#[test]
+fn a_closed_stdout_pipe_stops_quietly_without_a_panic() {
+    // `crease synth … -o - | head -c 10`: the reader goes away mid-stream.
+    let mut child = crease()
+        .args(["synth", "box", "--dims", "256,256,256", "-o", "-"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = child.stdout.take().unwrap();
+    let mut first = [0u8; 10];
+    std::io::Read::read_exact(&mut out, &mut first).unwrap();
+    drop(out);
+    let result = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(!result.status.success(), "a broken pipe is not a success");
+    // `info` printing its text to a pipe closed after one line.
+    let dir = tempfile::tempdir().unwrap();
+    let vol = dir.path().join("v.nhdr");
+    assert!(crease()
+        .args(["synth", "box", "--dims", "16,16,16", "-o"])
+        .arg(&vol)
+        .output()
+        .unwrap()
+        .status
+        .success());
+    let mut info = crease()
+        .arg("info")
+        .arg(&vol)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(info.stdout.take());
+    let r = info.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
