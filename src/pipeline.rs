@@ -702,7 +702,7 @@ pub fn extract(
         edge: 0,
         corner: 0,
     };
-    let fin: FinalStats = finalize_on(&store, &merge_map, &mut counting, pool.as_ref())?;
+    let fin: FinalStats = finalize_on(&store, &merge_map, &mut counting, pool.as_deref())?;
     report.mesh.vertices = fin.vertices;
     report.mesh.triangles = fin.triangles;
     report.mesh.degenerate_removed = fin.degenerate_removed;
@@ -801,8 +801,9 @@ struct Pass1<'a> {
     positioners: Vec<Positioner>,
     /// Marching cubes edge-id maps (x, y edges of two slices, z edges), lazily.
     mc: Vec<Vec<u64>>,
-    /// Worker pool of the positioning (None with one thread).
-    pool: Option<rayon::ThreadPool>,
+    /// The worker pool of gradients, positions and the final pass (None with
+    /// one thread).
+    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
     store: ChunkStore,
     table: SharpVertexTable,
     next_id: u64,
@@ -828,30 +829,34 @@ impl<'a> Pass1<'a> {
         let reach = Reach::new(params);
         let nz = grid.dims[2];
         let n = grid.slice_len();
-        let source = match file {
-            Some(f) => GradientSource::File(f, vec![0f32; 3 * n]),
-            None => GradientSource::Computed(Box::new(GradientStage::new(
-                grid,
-                params.grad,
-                params.threads,
-            )?)),
-        };
         let threads = params.threads.max(1);
-        let positioner = Positioner::new(grid, params.iso, params.position)?;
-        // Work units per slab: a few per thread so uneven rows balance.
-        let chunks = if threads > 1 { 4 * threads } else { 1 };
+        // One pool for the gradient rows and the cube positions (and the final
+        // pass): the stages alternate, and a second pool's idle workers would
+        // spin on the cores the busy one needs.
         let pool = if threads > 1 {
-            Some(
+            Some(std::sync::Arc::new(
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)
+                    .thread_name(|i| format!("crease-worker-{i}"))
                     .build()
                     .map_err(|e| {
                         Error::Other(format!("cannot start {threads} worker threads: {e}"))
                     })?,
-            )
+            ))
         } else {
             None
         };
+        let source = match file {
+            Some(f) => GradientSource::File(f, vec![0f32; 3 * n]),
+            None => GradientSource::Computed(Box::new(GradientStage::with_pool(
+                grid,
+                params.grad,
+                pool.clone(),
+            )?)),
+        };
+        let positioner = Positioner::new(grid, params.iso, params.position)?;
+        // Work units per slab: a few per thread so uneven rows balance.
+        let chunks = if threads > 1 { 4 * threads } else { 1 };
         let maps = (reach.hi - reach.lo + 2) as usize;
         let plane = || BitPlane::new(grid.dims[0], grid.dims[1]);
         Ok(Pass1 {

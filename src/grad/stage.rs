@@ -23,6 +23,7 @@ use crate::error::{Error, Result};
 use crate::volume::{Grid, SliceWindow};
 use rayon::prelude::*;
 use rayon::ThreadPool;
+use std::sync::Arc;
 
 /// Everything a vertex classification needs, precomputed from the parameters.
 #[derive(Clone, Copy, Debug)]
@@ -199,7 +200,7 @@ pub struct GradientStage {
     consts: Consts,
     /// The worker threads (none when running serially): a pool made once,
     /// because starting threads for every slice costs as much as the slice.
-    pool: Option<ThreadPool>,
+    pool: Option<Arc<ThreadPool>>,
     ring: [CdSlice; 3],
     /// One row of zero gradients: the neighbours off the grid.
     zeros: Vec<f32>,
@@ -212,14 +213,25 @@ impl GradientStage {
     pub fn new(grid: Grid, params: GradParams, threads: usize) -> Result<Self> {
         let pool = match threads {
             0 | 1 => None,
-            t => Some(
+            t => Some(Arc::new(
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(t)
                     .thread_name(|i| format!("crease-grad-{i}"))
                     .build()
                     .map_err(|e| Error::Other(format!("cannot start {t} gradient threads: {e}")))?,
-            ),
+            )),
         };
+        Self::with_pool(grid, params, pool)
+    }
+
+    /// A stage that computes on `pool` (serially without one), shared with
+    /// other stages: one set of worker threads for the whole pipeline, so idle
+    /// workers of one stage do not spin on the cores another stage needs.
+    pub fn with_pool(
+        grid: Grid,
+        params: GradParams,
+        pool: Option<Arc<ThreadPool>>,
+    ) -> Result<Self> {
         Ok(GradientStage {
             consts: Consts::new(&grid, &params)?,
             grid,
@@ -316,7 +328,7 @@ impl GradientStage {
             fresh_rows,
             3 * nx,
             ny,
-            self.pool.as_ref(),
+            self.pool.as_deref(),
             |j0, rows, above| {
                 let above = above.map(|cd_rows| {
                     if let Some((lo, here, hi)) = fresh_src {
@@ -404,7 +416,7 @@ impl GradientStage {
             none,
             0,
             ny,
-            self.pool.as_ref(),
+            self.pool.as_deref(),
             |j0, rows, _| {
                 let j1 = j0 + rows.len() / (3 * nx);
                 central_rows(lo, here, hi, nx, ny, j0..j1, rows);
