@@ -109,8 +109,9 @@ pub struct ExtractArgs {
     /// needed, when the sliding windows cannot fit: they take 170 bytes per voxel
     /// of one slice (nx*ny; 74 with --method mc) plus 48 MiB. Default: twice
     /// that, at least 512M. The rest holds the sharp-vertex table (the run stops
-    /// with a clear error if it outgrows it) and the sharp-edge table (which
-    /// spills to --temp-dir beyond half of what is left).
+    /// with a clear error if it outgrows it) and the sharp-edge table of the
+    /// final pass (which spills to --temp-dir beyond the windows' size, at most
+    /// 256 MiB or half of what the limit leaves).
     #[arg(long, value_parser = super::parse_size)]
     pub memory_limit: Option<u64>,
     #[command(flatten)]
@@ -123,10 +124,7 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         crease::output::check_destination(path)?;
     }
     let params = build_params(&args)?;
-    let edge_params = edge_params(&args)?.map(|p| SharpEdgeParams {
-        memory_budget: edge_budget(p.memory_budget, params.memory_limit),
-        ..p
-    });
+    let edge_params = edge_params(&args)?;
     if let Some(p) = &args.preview {
         super::render::check_preview(&args.output, p)?;
     }
@@ -142,7 +140,15 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         temp_dir: args.temp_dir.clone(),
     };
     let mut sink = create_writer_with(&args.output, &writer_options)?;
-    let mut finder = edge_params.map(SharpEdgeFinder::new).transpose()?;
+    let windows = crease::pipeline::memory_plan(&info.grid, &params).windows_bytes;
+    let mut finder = edge_params
+        .map(|p| {
+            SharpEdgeFinder::new(SharpEdgeParams {
+                memory_budget: edge_budget(p.memory_budget, params.memory_limit, windows),
+                ..p
+            })
+        })
+        .transpose()?;
     let mut tee;
     let out: &mut dyn MeshSink = match finder.as_mut() {
         Some(f) => {
@@ -198,14 +204,18 @@ pub fn run(args: ExtractArgs) -> Result<()> {
     Ok(())
 }
 
-/// The sharp-edge table's share of an explicit memory limit: half of what the
-/// fixed part leaves, never more than its own default nor less than 16 MiB.
-fn edge_budget(default: u64, limit: Option<u64>) -> u64 {
-    match limit {
-        Some(l) => (l.saturating_sub(crease::pipeline::BASE_MEMORY_BYTES) / 2)
-            .clamp(16 << 20, default.max(16 << 20)),
-        None => default,
+/// The sharp-edge table's budget. It fills during the final pass, after pass
+/// 1's sliding windows are freed, so it gets their size (`windows` bytes): the
+/// run's peak stays at pass 1's. Never more than its own default nor less than
+/// 16 MiB; with an explicit memory limit, also at most half of what the fixed
+/// part leaves.
+fn edge_budget(default: u64, limit: Option<u64>, windows: u64) -> u64 {
+    let floor = 16u64 << 20;
+    let mut b = default.min(windows).max(floor);
+    if let Some(l) = limit {
+        b = b.min((l.saturating_sub(crease::pipeline::BASE_MEMORY_BYTES) / 2).max(floor));
     }
+    b
 }
 
 /// The solid's name for mesh headers (`.stl`): the input's file stem without
