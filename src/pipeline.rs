@@ -668,14 +668,12 @@ pub fn extract(
     pass.finish_near(nz.saturating_sub(2));
     // Only the store, the table and the near cubes outlive pass 1: the windows
     // are freed before the final pass allocates its own.
-    let Pass1 {
-        store,
-        table,
-        near,
-        mut report,
-        pool,
-        ..
-    } = pass;
+    // (A `let Pass1 { .., .. } = pass` would keep the other fields alive to the
+    // end of the function: the block drops them here.)
+    let (store, table, near, mut report, pool) = {
+        let p = pass;
+        (p.store, p.table, p.near, p.report, p.pool)
+    };
     report.timings_s.read = read;
     report.peak_rss_after.pass1 = crate::sysinfo::peak_rss_bytes();
 
