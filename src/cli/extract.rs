@@ -110,8 +110,8 @@ pub struct ExtractArgs {
     /// of one slice (nx*ny; 74 with --method mc) plus 48 MiB. Default: twice
     /// that, at least 512M. The rest holds the sharp-vertex table (the run stops
     /// with a clear error if it outgrows it) and the sharp-edge table of the
-    /// final pass (which spills to --temp-dir beyond the windows' size, at most
-    /// 256 MiB or half of what the limit leaves).
+    /// final pass (which spills to --temp-dir beyond half the windows' size, at
+    /// most 256 MiB or half of what the limit leaves).
     #[arg(long, value_parser = super::parse_size)]
     pub memory_limit: Option<u64>,
     #[command(flatten)]
@@ -205,13 +205,14 @@ pub fn run(args: ExtractArgs) -> Result<()> {
 }
 
 /// The sharp-edge table's budget. It fills during the final pass, after pass
-/// 1's sliding windows are freed, so it gets their size (`windows` bytes): the
+/// 1's sliding windows (`windows` bytes) are freed, so it gets half their size
+/// (the table's own overheads and the final pass take the other half): the
 /// run's peak stays at pass 1's. Never more than its own default nor less than
 /// 16 MiB; with an explicit memory limit, also at most half of what the fixed
 /// part leaves.
 fn edge_budget(default: u64, limit: Option<u64>, windows: u64) -> u64 {
     let floor = 16u64 << 20;
-    let mut b = default.min(windows).max(floor);
+    let mut b = default.min(windows / 2).max(floor);
     if let Some(l) = limit {
         b = b.min((l.saturating_sub(crease::pipeline::BASE_MEMORY_BYTES) / 2).max(floor));
     }
