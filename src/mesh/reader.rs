@@ -643,25 +643,7 @@ impl<R: BufRead> Body<R> {
     }
 
     fn binary(&mut self, t: ScalarType, big: bool) -> std::result::Result<f64, String> {
-        let mut b = [0u8; 8];
-        let n = t.size();
-        self.reader
-            .read_exact(&mut b[..n])
-            .map_err(|e| io_message(&e))?;
-        if big {
-            b[..n].reverse();
-        }
-        let [b0, b1, b2, b3, ..] = b;
-        Ok(match t {
-            ScalarType::I8 => f64::from(b0 as i8),
-            ScalarType::U8 => f64::from(b0),
-            ScalarType::I16 => f64::from(i16::from_le_bytes([b0, b1])),
-            ScalarType::U16 => f64::from(u16::from_le_bytes([b0, b1])),
-            ScalarType::I32 => f64::from(i32::from_le_bytes([b0, b1, b2, b3])),
-            ScalarType::U32 => f64::from(u32::from_le_bytes([b0, b1, b2, b3])),
-            ScalarType::F32 => f64::from(f32::from_le_bytes([b0, b1, b2, b3])),
-            ScalarType::F64 => f64::from_le_bytes(b),
-        })
+        read_binary_scalar(&mut self.reader, t, big)
     }
 
     fn ascii(&mut self, t: ScalarType) -> std::result::Result<f64, String> {
@@ -736,6 +718,32 @@ fn io_message(e: &std::io::Error) -> String {
     } else {
         e.to_string()
     }
+}
+
+/// One binary PLY value of type `t` (big or little endian) from `r`, as f64
+/// (exact for every PLY integer type); errors are messages without a file name.
+pub(crate) fn read_binary_scalar(
+    r: &mut impl std::io::Read,
+    t: ScalarType,
+    big: bool,
+) -> std::result::Result<f64, String> {
+    let mut b = [0u8; 8];
+    let n = t.size();
+    r.read_exact(&mut b[..n]).map_err(|e| io_message(&e))?;
+    if big {
+        b[..n].reverse();
+    }
+    let [b0, b1, b2, b3, ..] = b;
+    Ok(match t {
+        ScalarType::I8 => f64::from(b0 as i8),
+        ScalarType::U8 => f64::from(b0),
+        ScalarType::I16 => f64::from(i16::from_le_bytes([b0, b1])),
+        ScalarType::U16 => f64::from(u16::from_le_bytes([b0, b1])),
+        ScalarType::I32 => f64::from(i32::from_le_bytes([b0, b1, b2, b3])),
+        ScalarType::U32 => f64::from(u32::from_le_bytes([b0, b1, b2, b3])),
+        ScalarType::F32 => f64::from(f32::from_le_bytes([b0, b1, b2, b3])),
+        ScalarType::F64 => f64::from_le_bytes(b),
+    })
 }
 
 #[cfg(test)]

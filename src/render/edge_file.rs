@@ -184,23 +184,7 @@ fn plan(h: &PlyHeader) -> std::result::Result<Plan, String> {
 
 /// One binary value of type `t` as f64 (exact for every PLY integer type).
 fn binary(r: &mut impl Read, t: ScalarType, big: bool) -> std::result::Result<f64, String> {
-    let mut b = [0u8; 8];
-    let n = t.size();
-    r.read_exact(&mut b[..n]).map_err(|e| io_message(&e))?;
-    if big {
-        b[..n].reverse();
-    }
-    let [b0, b1, b2, b3, ..] = b;
-    Ok(match t {
-        ScalarType::I8 => f64::from(b0 as i8),
-        ScalarType::U8 => f64::from(b0),
-        ScalarType::I16 => f64::from(i16::from_le_bytes([b0, b1])),
-        ScalarType::U16 => f64::from(u16::from_le_bytes([b0, b1])),
-        ScalarType::I32 => f64::from(i32::from_le_bytes([b0, b1, b2, b3])),
-        ScalarType::U32 => f64::from(u32::from_le_bytes([b0, b1, b2, b3])),
-        ScalarType::F32 => f64::from(f32::from_le_bytes([b0, b1, b2, b3])),
-        ScalarType::F64 => f64::from_le_bytes(b),
-    })
+    crate::mesh::reader::read_binary_scalar(r, t, big)
 }
 
 /// One whitespace-separated ASCII value of type `t`.
