@@ -69,6 +69,25 @@ pub(crate) struct Array {
     pub bytes: u64,
 }
 
+impl Array {
+    /// An appended array of `components` × `vtk_type` taking `bytes` bytes.
+    pub(crate) fn new(
+        section: Section,
+        vtk_type: &'static str,
+        name: &'static str,
+        components: u32,
+        bytes: u64,
+    ) -> Self {
+        Array {
+            section,
+            vtk_type,
+            name,
+            components,
+            bytes,
+        }
+    }
+}
+
 /// Integer type of connectivity and offsets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum IndexType {
@@ -216,13 +235,7 @@ impl VtpWriter {
     /// The appended arrays of a mesh of `n` vertices and `m` triangles.
     fn arrays(&self, n: u64, m: u64) -> [Array; 4] {
         let s = self.index.size();
-        let arr = |section, vtk_type, name, components, bytes| Array {
-            section,
-            vtk_type,
-            name,
-            components,
-            bytes,
-        };
+        let arr = Array::new;
         [
             arr(Section::Points, "Float32", "Points", 3, 12 * n),
             arr(Section::PointData, "UInt8", "sharp", 1, n),

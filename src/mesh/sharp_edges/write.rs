@@ -176,13 +176,7 @@ fn vtp(f: &mut AtomicFile, g: &SharpGraph, degrees: &[u32]) -> std::io::Result<(
     let (n, m) = (g.positions.len() as u64, g.edges.len() as u64);
     let index = IndexType::for_max(2 * m);
     let s = index.size();
-    let arr = |section, vtk_type, name, components, bytes| Array {
-        section,
-        vtk_type,
-        name,
-        components,
-        bytes,
-    };
+    let arr = Array::new;
     let arrays = [
         arr(Section::Points, "Float32", "Points", 3, 12 * n),
         arr(Section::PointData, "Int32", "degree", 1, 4 * n),
