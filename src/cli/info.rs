@@ -11,8 +11,9 @@ use serde_json::json;
 /// Options of `crease info`.
 #[derive(Args, Debug)]
 #[command(mut_arg("input", |a| a.help(
-    "Input volume (.nrrd, .nhdr, .mhd, .mha, raw, *.raw.zst, - for stdin) or mesh \
-     (.ply; .stl, .vtp, .off, .obj are recognised but not read)"
+    "Input volume (.nrrd, .nhdr, .mhd, .mha, .vgi, .tif/.tiff, a directory or quoted \
+     glob of TIFF slices, raw, *.raw.zst, - for stdin) or mesh (.ply; .stl, .vtp, .off, \
+     .obj are recognised but not read)"
 )))]
 pub struct InfoArgs {
     #[command(flatten)]
