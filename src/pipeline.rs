@@ -31,7 +31,8 @@ use crate::sharp::select::{
     cube_key, select, SelectParams, SelectStats, SharpCandidate, SharpVertexTable,
 };
 use crate::sharp::{
-    CubeVertex, GradientSet, GridSamples, PositionParams, Positioner, RowBits, SlicePlanes,
+    row_bits_from_values, CubeVertex, GradientSet, GridSamples, PositionParams, Positioner,
+    RowBits, SlicePlanes,
 };
 use crate::volume::{Grid, SliceSource, SliceWindow, VolumeWriter};
 use rayon::prelude::*;
@@ -155,9 +156,10 @@ pub fn default_memory_limit(plan: &MemoryPlan) -> u64 {
         .max(MIN_DEFAULT_MEMORY_LIMIT)
 }
 
-/// The limit in force and what the surface-sized tables may take of it; a
-/// usage error, naming the size needed, when the windows alone do not fit.
-fn check_memory(grid: &Grid, params: &ExtractParams) -> Result<(u64, u64)> {
+/// The limit in force, what the surface-sized tables may take of it, and the
+/// window plan; a usage error, naming the size needed, when the windows alone
+/// do not fit.
+fn check_memory(grid: &Grid, params: &ExtractParams) -> Result<(u64, u64, MemoryPlan)> {
     let plan = memory_plan(grid, params);
     let limit = params
         .memory_limit
@@ -176,7 +178,7 @@ fn check_memory(grid: &Grid, params: &ExtractParams) -> Result<(u64, u64)> {
             format_bytes(plan.total_bytes.div_ceil(1 << 20) << 20),
         )));
     }
-    Ok((limit, limit - plan.total_bytes))
+    Ok((limit, limit - plan.total_bytes, plan))
 }
 
 /// Bytes as the command line writes them (`300M`, `2.5G`).
@@ -507,7 +509,7 @@ impl GridSamples for WindowSamples<'_> {
         match self.bit_planes(start[2], iso) {
             Some(p) if (0..ny).contains(&y) => p.row_bits(start[0], y as usize, n),
             Some(_) => RowBits::default(),
-            None => default_row_bits(self, start, n, iso),
+            None => row_bits_from_values(self, start, n, iso),
         }
     }
 
@@ -551,23 +553,6 @@ impl GridSamples for WindowSamples<'_> {
         };
         ones << off
     }
-}
-
-/// The trait's own row classification, for when the planes do not apply.
-fn default_row_bits(s: &WindowSamples<'_>, start: [i64; 3], n: usize, iso: f32) -> RowBits {
-    struct Plain<'b, 'a>(&'b WindowSamples<'a>);
-    impl GridSamples for Plain<'_, '_> {
-        fn scalar(&self, v: [i64; 3]) -> Option<f32> {
-            self.0.scalar(v)
-        }
-        fn gradient(&self, v: [i64; 3]) -> Option<[f32; 3]> {
-            self.0.gradient(v)
-        }
-        fn row(&self, start: [i64; 3], sc: &mut [f32], g: &mut [[f32; 3]]) -> u32 {
-            self.0.row(start, sc, g)
-        }
-    }
-    Plain(s).row_bits(start, n, iso)
 }
 
 /// Per-slab bookkeeping kept for the next slab and for the merge map.
@@ -641,11 +626,11 @@ pub fn extract(
         Some(g) => Some(&mut **g),
         None => None,
     };
-    let (limit, table_budget) = check_memory(&grid, &run_params)?;
+    let (limit, table_budget, plan) = check_memory(&grid, &run_params)?;
     let mut pass = Pass1::new(grid, &run_params, file)?;
     pass.table_budget = table_budget;
     pass.report.memory_limit_bytes = limit;
-    pass.report.window_bytes = memory_plan(&grid, &run_params).windows_bytes;
+    pass.report.window_bytes = plan.windows_bytes;
     let nz = grid.dims[2];
     let bar = Progress::new(params.progress, "pass 1", nz as u64, "slices");
     let ((), read) = with_reader(src, |next, give_back| {

@@ -16,6 +16,8 @@
 //!  slice z+1 ──set_above──▶ A_z+1┴─set_active_cubes──▶ cubes of slab z ──set_reach──▶ vertices reached
 //! ```
 
+use crate::sharp::usable_gradient as usable;
+
 /// One bit per grid vertex (or cube) of an `nx × ny` slice, x fastest.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct BitPlane {
@@ -97,9 +99,8 @@ impl BitPlane {
         {
             for (chunk, w) in row.chunks(64).zip(out.iter_mut()) {
                 let mut word = 0u64;
-                for (k, g) in chunk.iter().enumerate() {
-                    let ok = g.iter().all(|c| c.is_finite()) && g.iter().any(|&c| c != 0.0);
-                    word |= u64::from(ok) << k;
+                for (k, &g) in chunk.iter().enumerate() {
+                    word |= u64::from(usable(g)) << k;
                 }
                 *w = word;
             }
@@ -119,9 +120,7 @@ impl BitPlane {
             while bits != 0 {
                 let k = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                let g = &grads[x0 + k + nx * y];
-                let ok = g.iter().all(|c| c.is_finite()) && g.iter().any(|&c| c != 0.0);
-                word |= u64::from(ok) << k;
+                word |= u64::from(usable(grads[x0 + k + nx * y])) << k;
             }
             *out = word;
         }

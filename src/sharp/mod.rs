@@ -82,19 +82,7 @@ pub trait GridSamples {
     /// sources that keep such bit planes should override this default, which
     /// reads the values through [`GridSamples::row`].
     fn row_bits(&self, start: [i64; 3], n: usize, iso: f32) -> RowBits {
-        let n = n.min(32);
-        let mut scalars = [0f32; 32];
-        let mut grads = [[0f32; 3]; 32];
-        let on = self.row(start, &mut scalars[..n], &mut grads[..n]);
-        let mut bits = RowBits {
-            on,
-            ..RowBits::default()
-        };
-        for x in (0..n).filter(|&x| on >> x & 1 == 1) {
-            bits.below |= u32::from(neighbourhood::is_below(scalars[x], iso)) << x;
-            bits.usable |= u32::from(neighbourhood::usable(grads[x])) << x;
-        }
-        bits
+        row_bits_from_values(self, start, n, iso)
     }
 
     /// Bit planes classifying slice `z` for `iso`, if the source keeps them
@@ -102,6 +90,35 @@ pub trait GridSamples {
     fn bit_planes(&self, _z: i64, _iso: f32) -> Option<SlicePlanes<'_>> {
         None
     }
+}
+
+/// A gradient that gives a plane: finite and not (0,0,0) — what RELIABLEGRAD
+/// keeps and every consumer of gradients tests.
+pub fn usable_gradient(g: [f32; 3]) -> bool {
+    neighbourhood::usable(g)
+}
+
+/// [`GridSamples::row_bits`] from the values [`GridSamples::row`] reads: the
+/// trait's default, and the fallback of sources whose planes do not apply.
+pub fn row_bits_from_values<S: GridSamples + ?Sized>(
+    samples: &S,
+    start: [i64; 3],
+    n: usize,
+    iso: f32,
+) -> RowBits {
+    let n = n.min(32);
+    let mut scalars = [0f32; 32];
+    let mut grads = [[0f32; 3]; 32];
+    let on = samples.row(start, &mut scalars[..n], &mut grads[..n]);
+    let mut bits = RowBits {
+        on,
+        ..RowBits::default()
+    };
+    for x in (0..n).filter(|&x| on >> x & 1 == 1) {
+        bits.below |= u32::from(neighbourhood::is_below(scalars[x], iso)) << x;
+        bits.usable |= u32::from(neighbourhood::usable(grads[x])) << x;
+    }
+    bits
 }
 
 /// A whole slice's classification as bit planes (see [`GridSamples::bit_planes`]).
@@ -132,7 +149,7 @@ impl SlicePlanes<'_> {
 }
 
 /// The lowest `k` (≤ 32) bits set.
-fn low_bits(k: u32) -> u32 {
+pub(crate) fn low_bits(k: u32) -> u32 {
     if k >= 32 {
         u32::MAX
     } else {

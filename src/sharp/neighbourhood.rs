@@ -143,11 +143,6 @@ fn neighbours_or(rows: &[u32; MAX_ROWS], r: usize) -> u32 {
     rows[r - 1] | rows[r + 1] | rows[r - PAD_W] | rows[r + PAD_W]
 }
 
-/// The bits of a row of `n` vertices.
-fn row_mask(n: usize) -> u32 {
-    (1u32 << n) - 1
-}
-
 /// Chooses the gradients for one cube at a time, reusing its buffers.
 #[derive(Clone, Debug)]
 pub struct GradientSelector {
@@ -354,7 +349,7 @@ impl GradientSelector {
                     Some(_) => RowBits::default(),
                     None => samples.row_bits([base[0], gy, base[2] + z as i64], n, iso),
                 };
-                let on = bits.on & row_mask(n);
+                let on = bits.on & super::low_bits(n as u32);
                 m.on_grid[r] = on;
                 m.below[r] = bits.below & on;
                 m.usable[r] = bits.usable & on;
@@ -494,6 +489,6 @@ pub(super) fn is_below(s: f32, iso: f32) -> bool {
 }
 
 /// A gradient that gives a plane: finite and not (0,0,0).
-pub(super) fn usable(g: [f32; 3]) -> bool {
+pub(crate) fn usable(g: [f32; 3]) -> bool {
     g.iter().all(|c| c.is_finite()) && g.iter().any(|&c| c != 0.0)
 }
