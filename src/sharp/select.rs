@@ -87,6 +87,16 @@ pub struct SelectParams {
     pub max_linf: f32,
     /// A would-be triangle with an angle above this is degenerate.
     pub max_triangle_angle_deg: f32,
+    /// A candidate whose point lies closer than this (τ-space, voxels) to a
+    /// selected vertex's point is the same feature point: it joins that
+    /// vertex instead of becoming a second one beside it. Points of a rounded
+    /// corner or a far edge can lie up to `max_linf` from their cubes, so two
+    /// cubes that do not cover each other may find the same corner; two
+    /// selected vertices a few hundredths of a voxel apart make a sliver edge
+    /// that the sharp-edge graph counts as two corners of degree 3 or more.
+    /// 1.0: selected cubes are at least two cubes apart, so the points of one
+    /// feature curve are about two voxels apart and never this close.
+    pub min_separation: f32,
 }
 
 impl Default for SelectParams {
@@ -94,6 +104,7 @@ impl Default for SelectParams {
         SelectParams {
             max_linf: 2.5,
             max_triangle_angle_deg: 140.0,
+            min_separation: 1.0,
         }
     }
 }
@@ -193,10 +204,15 @@ pub fn select(table: &SharpVertexTable, dims: [usize; 3], params: &SelectParams)
             continue;
         }
         let home = point_cube(c.unit_pos, dims);
-        if let Some(&target) = home
+        let same_point = || {
+            c.corner.then_some(())?;
+            same_point_as(&sel.selected, &buckets, c, params.min_separation)
+                .map(|i| sel.selected[i].vertex)
+        };
+        let covered_home = home
             .filter(|&h| h != c.cube)
-            .and_then(|h| sel.cover.get(&cube_key(h, dims)))
-        {
+            .and_then(|h| sel.cover.get(&cube_key(h, dims)).copied());
+        if let Some(target) = covered_home.or_else(same_point) {
             // Its point already belongs to a selected vertex: the cube joins that
             // vertex's cover, so its own vertex does not sit on the feature as a
             // smooth vertex between two selected ones.
@@ -230,7 +246,7 @@ fn bucket_of(cube: [u32; 3]) -> [u32; 3] {
     [cube[0] / 4, cube[1] / 4, cube[2] / 4]
 }
 
-/// Indices of selected cubes within L∞ distance `r` (≤ 4) of `cube`.
+/// Indices of selected cubes within L∞ distance `r` of `cube`, ascending.
 fn selected_near(
     selected: &[SharpCandidate],
     buckets: &HashMap<[u32; 3], Vec<usize>>,
@@ -238,10 +254,12 @@ fn selected_near(
     r: u32,
 ) -> Vec<usize> {
     let b = bucket_of(cube);
+    // Buckets are 4 cubes wide: ±⌈r/4⌉ buckets hold every cube within r.
+    let rb = r.div_ceil(4).max(1) as i64;
     let mut out = Vec::new();
-    for dz in -1i64..=1 {
-        for dy in -1i64..=1 {
-            for dx in -1i64..=1 {
+    for dz in -rb..=rb {
+        for dy in -rb..=rb {
+            for dx in -rb..=rb {
                 let nb = [b[0] as i64 + dx, b[1] as i64 + dy, b[2] as i64 + dz];
                 if nb.iter().any(|&v| v < 0) {
                     continue;
@@ -259,6 +277,20 @@ fn selected_near(
     }
     out.sort_unstable();
     out
+}
+
+/// The first selected vertex (in selection order) whose point lies closer than
+/// `min_dist` to `c`'s; only cubes within 2·max_linf ≤ 5 (cubes) can qualify.
+fn same_point_as(
+    selected: &[SharpCandidate],
+    buckets: &HashMap<[u32; 3], Vec<usize>>,
+    c: &SharpCandidate,
+    min_dist: f32,
+) -> Option<usize> {
+    let d2 = |a: [f32; 3], b: [f32; 3]| (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f32>();
+    selected_near(selected, buckets, c.cube, 5)
+        .into_iter()
+        .find(|&i| selected[i].corner && d2(selected[i].unit_pos, c.unit_pos) < min_dist * min_dist)
 }
 
 /// True if `c` with two already selected, pairwise-overlapping neighbours would
@@ -400,5 +432,29 @@ mod tests {
         let s = select(&t, DIMS, &SelectParams::default());
         assert_eq!(s.selected.len(), 2);
         assert_eq!(s.stats.degenerate + s.stats.covered_point, 1);
+    }
+    #[test]
+    fn two_corners_at_one_point_make_one_vertex() {
+        // Cubes three apart (neither covers the other) whose points both lie at
+        // the same corner, between them: the better one is selected, the other
+        // joins its cover instead of becoming a second corner beside it.
+        let mut t = SharpVertexTable::new();
+        let mut a = cand(1, [10, 10, 10], true, 1.4);
+        a.unit_pos = [12.0, 10.5, 10.5];
+        let mut b = cand(2, [13, 10, 10], true, 1.45);
+        b.unit_pos = [12.05, 10.5, 10.5];
+        t.push(b);
+        t.push(a);
+        let s = select(&t, DIMS, &SelectParams::default());
+        assert_eq!(s.selected.iter().map(|c| c.vertex).collect::<Vec<_>>(), [1]);
+        assert_eq!(s.cover.get(&cube_key([13, 10, 10], DIMS)), Some(&1));
+        assert_eq!(s.stats.joined, 1);
+        // Apart by more than min_separation, both are corners of their own.
+        let mut t = SharpVertexTable::new();
+        b.unit_pos = [13.2, 10.5, 10.5];
+        t.push(a);
+        t.push(b);
+        let s = select(&t, DIMS, &SelectParams::default());
+        assert_eq!(s.selected.len(), 2);
     }
 }

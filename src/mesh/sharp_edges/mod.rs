@@ -543,6 +543,69 @@ fn classify_edge(
     }
 }
 
+/// Removes, from every triangle of sharp edges (three graph vertices pairwise
+/// joined), its longest edge; `edges` stay sorted.
+///
+/// A feature curve visits its vertices in order and never closes a triangle:
+/// MERGESHARP puts a selected vertex about every two voxels along an edge,
+/// so a triangular face bounded by three single mesh edges would be a feature
+/// below the scan's resolution. Where three sharp vertices do form a mesh
+/// triangle, as where a corner's merged triangles fan across it or two
+/// selected vertices of one edge sit side by side, two of its edges follow the
+/// feature and the longest one cuts across it: kept, it turns two degree-2
+/// vertices into false corners. All triangles are found first and their
+/// longest edges removed together, so the result does not depend on order.
+fn cut_triangle_shortcuts(edges: &mut Vec<[u32; 2]>, positions: &[[f32; 3]]) {
+    let n = positions.len();
+    // Adjacency in compressed rows, neighbours ascending (edges are sorted).
+    let mut start = vec![0usize; n + 1];
+    for e in edges.iter() {
+        start[e[0] as usize + 1] += 1;
+        start[e[1] as usize + 1] += 1;
+    }
+    for i in 0..n {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut adj = vec![0u32; start[n]];
+    for e in edges.iter() {
+        for (a, b) in [(e[0], e[1]), (e[1], e[0])] {
+            adj[fill[a as usize]] = b;
+            fill[a as usize] += 1;
+        }
+    }
+    for i in 0..n {
+        adj[start[i]..start[i + 1]].sort_unstable();
+    }
+    let nbrs = |v: u32| &adj[start[v as usize]..start[v as usize + 1]];
+    let len2 = |a: u32, b: u32| {
+        let (p, q) = (positions[a as usize], positions[b as usize]);
+        (0..3)
+            .map(|k| (p[k] as f64 - q[k] as f64).powi(2))
+            .sum::<f64>()
+    };
+    let mut cut: Vec<[u32; 2]> = Vec::new();
+    for &[a, b] in edges.iter() {
+        // Each triangle once: a < b < c.
+        for &c in nbrs(b).iter().filter(|&&c| c > b) {
+            if nbrs(a).binary_search(&c).is_err() {
+                continue;
+            }
+            let longest = [[a, b], [b, c], [a, c]]
+                .into_iter()
+                .max_by(|x, y| len2(x[0], x[1]).total_cmp(&len2(y[0], y[1])).then(y.cmp(x)))
+                .unwrap_or([a, b]);
+            cut.push(longest);
+        }
+    }
+    if cut.is_empty() {
+        return;
+    }
+    cut.sort_unstable();
+    cut.dedup();
+    edges.retain(|e| cut.binary_search(e).is_err());
+}
+
 /// The graph over the endpoints of `sharp` (sorted mesh-id pairs).
 fn build_graph(
     store: &VertexStore,
@@ -568,6 +631,9 @@ fn build_graph(
         for v in e.iter_mut() {
             *v = ids.binary_search(v).map(|k| k as u32).unwrap_or(0);
         }
+    }
+    if params.selective {
+        cut_triangle_shortcuts(&mut edges, &positions);
     }
     Ok(SharpGraph {
         sharp_angle_deg: params.sharp_angle_deg,
@@ -693,5 +759,39 @@ mod tests {
                 gt3: 2
             }
         );
+    }
+    #[test]
+    fn selective_graph_cuts_the_longest_edge_of_a_sharp_triangle() {
+        // An irregular tetrahedron, every vertex flagged sharp: all six edges
+        // are sharp and every face is a triangle of sharp edges.
+        let verts = [
+            [0.0, 0.0, 0.0],
+            [4.0, 0.0, 0.0],
+            [0.0, 3.0, 0.0],
+            [0.0, 0.0, 2.0],
+        ];
+        let tris = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+        let build = |selective: bool| {
+            let mut f = SharpEdgeFinder::new(SharpEdgeParams {
+                selective,
+                ..SharpEdgeParams::default()
+            })
+            .unwrap();
+            f.start(4, 4).unwrap();
+            for v in verts {
+                f.add_vertex(v, 1).unwrap();
+            }
+            for t in tris {
+                f.add_triangle(t).unwrap();
+            }
+            f.finish_graph().unwrap()
+        };
+        assert_eq!(build(false).edges.len(), 6, "FINDSHARP keeps every edge");
+        let g = build(true);
+        // Longest edge of each face: (1,2) = 5 of two faces, (1,3) = 4.47,
+        // (2,3) = 3.61; (0,1), (0,2), (0,3) stay, a star without a triangle.
+        assert_eq!(g.edges, vec![[0, 1], [0, 2], [0, 3]]);
+        assert_eq!(g.degrees().deg3, 1);
+        assert_eq!(g.degrees().deg1, 3);
     }
 }
