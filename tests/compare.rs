@@ -85,3 +85,50 @@ fn compare_refuses_stdin() {
     ]);
     common::assert_clean_failure(&out, 2, &["stdin"]);
 }
+
+/// The paper's Table 5 ordering on the demo volume (the synth block at 45×45,
+/// spacing 1,1,1.5, σ 0.8, noise ±150, seed 7): RELIABLEGRAD + MERGESHARP has
+/// the lowest degree error of the five rows. (Across seeds the two MERGESHARP
+/// rows trade places; the README gives the figures.)
+#[test]
+fn reliable_mergesharp_has_the_lowest_degree_error_on_the_demo_block() {
+    let dir = tempfile::tempdir().unwrap();
+    let vol = dir.path().join("b.nhdr");
+    let truth = dir.path().join("b.json");
+    let p = |x: &std::path::PathBuf| x.to_str().unwrap().to_string();
+    let args = "synth block --dims 96,96,64 --spacing 1,1,1.5 --rotate 45,45,0 --blur 0.8 \
+                --noise 150 --seed 7";
+    let mut synth: Vec<String> = args.split_whitespace().map(String::from).collect();
+    synth.extend(["--truth".into(), p(&truth), "-o".into(), p(&vol)]);
+    let synth: Vec<&str> = synth.iter().map(String::as_str).collect();
+    assert!(run(&synth).status.success());
+    let out = run(&[
+        "compare",
+        &p(&vol),
+        "--iso",
+        "15500",
+        "--truth",
+        &p(&truth),
+        "--json",
+        "--quiet",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let errors: Vec<u64> = v["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["degree_error"].as_u64().unwrap())
+        .collect();
+    let reliable_ms = errors[3];
+    for (i, &e) in errors.iter().enumerate().filter(|&(i, _)| i != 3) {
+        assert!(
+            reliable_ms < e,
+            "row {i} has degree error {e} ≤ {reliable_ms}: {errors:?}"
+        );
+    }
+}
