@@ -668,7 +668,7 @@ pub fn extract(
         let selection = select(&table, grid.dims, &params.select);
         report.selection = selection.stats;
         report.mesh.selected = selection.selected.len() as u64;
-        build_merge_map(&table, &selection, &near)?
+        build_merge_map(&selection, &near)?
     } else {
         MergeMap::new()
     };
@@ -699,10 +699,11 @@ pub fn extract(
     Ok(report)
 }
 
-/// The merge map: every vertex of a covered cube → the covering selected vertex;
-/// unselected sharp vertices that survive are written as smooth.
+/// The merge map: every vertex of a covered cube → the covering selected vertex.
+/// Unselected sharp vertices that survive keep the class MERGESHARP gave them:
+/// they lie on a feature (k ≥ 2), often between two selected vertices of one
+/// edge, and written as smooth they broke the SELECTIVEFINDSHARP chain there.
 fn build_merge_map(
-    table: &SharpVertexTable,
     selection: &crate::sharp::select::Selection,
     near: &[NearCube],
 ) -> Result<MergeMap> {
@@ -716,14 +717,7 @@ fn build_merge_map(
             }
         }
     }
-    let selected: HashSet<u64> = selection.selected.iter().map(|c| c.vertex).collect();
-    let merged: HashSet<u64> = pairs.iter().map(|p| p.0).collect();
-    let overrides: Vec<(u64, u8)> = table
-        .iter()
-        .filter(|c| !selected.contains(&c.vertex) && !merged.contains(&c.vertex))
-        .map(|c| (c.vertex, 0u8))
-        .collect();
-    MergeMap::from_pairs(pairs, overrides)
+    MergeMap::from_pairs(pairs, Vec::new())
 }
 
 /// Counts sharp classes on their way to the real sink.
