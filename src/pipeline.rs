@@ -238,6 +238,8 @@ pub struct MeshCounts {
     /// Triangles dropped because merging folded them over another quad or
     /// doubled a quad into a zero-volume pocket.
     pub fold_removed: u64,
+    /// Caps (sliver triangles along a sharp edge) flipped with their neighbour.
+    pub cap_flips: u64,
     /// Active cubes (cubes with a bipolar edge).
     pub active_cubes: u64,
     /// DMC vertices before merging.
@@ -691,6 +693,7 @@ pub fn extract(
     report.mesh.degenerate_removed = fin.degenerate_removed;
     report.mesh.duplicate_removed = fin.duplicate_removed;
     report.mesh.fold_removed = fin.fold_removed;
+    report.mesh.cap_flips = fin.cap_flips;
     report.mesh.sharp_edge_vertices = counting.edge;
     report.mesh.sharp_corner_vertices = counting.corner;
     report.timings_s.merge_write = t_fin.elapsed().as_secs_f64();

@@ -187,6 +187,7 @@ fn cube_roundtrips_through_ply() {
             degenerate_removed: 0,
             duplicate_removed: 0,
             fold_removed: 0,
+            cap_flips: 0,
         }
     );
     let (vs, ts) = read_ply(&path).unwrap();
@@ -334,6 +335,50 @@ fn diagonal_rule_follows_the_sharp_vertices() {
         vec![[0, 1, 2], [0, 2, 3]],
         "no sharp diagonal"
     );
+}
+
+/// A cap — a sliver (a, b, s) along the sharp edge a–b, its apex s on the
+/// feature line — is flipped with the triangle (b, a, x) across a–b, so the
+/// feature runs a–s–b, and the smooth apex is written as a sharp-edge vertex.
+#[test]
+fn a_cap_along_a_sharp_edge_is_flipped_and_its_apex_becomes_sharp() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut s = ChunkStore::create(Some(tmp.path())).unwrap();
+    let v = |pos: [f32; 3], class: u8| VertexRecord { pos, class };
+    let (a, b, apex, x) = (0u64, 1, 2, 3);
+    let verts = [
+        v([0., 0., 0.], 1),
+        v([2., 0., 0.], 1),
+        v([1., 0.05, 0.], 0),
+        v([1., -1., 1.], 0),
+    ];
+    // Each quad has one collapsed corner: one triangle each, (a,b,s) and (b,a,x).
+    let quads = [
+        QuadRecord {
+            v: [a, b, apex, apex],
+        },
+        QuadRecord { v: [b, a, x, x] },
+    ];
+    s.write_slab(0, &verts, &quads).unwrap();
+    let path = tmp.path().join("cap.ply");
+    let stats = write_mesh(&s, &MergeMap::new(), &path);
+    assert_eq!(stats.cap_flips, 1);
+    let (back, ts) = read_ply(&path).unwrap();
+    assert_eq!(ts, vec![[0, 3, 2], [3, 1, 2]], "(a,x,s) and (x,b,s)");
+    assert_eq!(
+        back.iter().map(|v| v.sharp).collect::<Vec<_>>(),
+        [1, 1, 1, 0]
+    );
+    // Not a cap when the apex is well off the line: nothing changes.
+    let mut s = ChunkStore::create(Some(tmp.path())).unwrap();
+    let mut fair = verts;
+    fair[2].pos = [1., 0.8, 0.];
+    s.write_slab(0, &fair, &quads).unwrap();
+    let stats = write_mesh(&s, &MergeMap::new(), &path);
+    assert_eq!(stats.cap_flips, 0);
+    let (back, ts) = read_ply(&path).unwrap();
+    assert_eq!(ts, vec![[0, 1, 2], [1, 0, 3]]);
+    assert_eq!(back[2].sharp, 0);
 }
 
 #[test]

@@ -16,6 +16,7 @@
 //! Output vertex ids are compact: a vertex merged away is dropped, and a kept
 //! vertex's output id is its id minus the number of merged ids below it.
 
+use super::caps::{cap_apex, edge_key, sorted_marks, Cap, CapFlips, CapSlab};
 use super::scratch::ScratchFile;
 use super::{
     too_many_vertices, ChunkStore, MergeMap, MeshSink, QuadRecord, VertexRecord, MAX_VERTICES,
@@ -46,6 +47,9 @@ pub struct FinalStats {
     /// Triangles not written because merging gave two triangles the same
     /// vertices facing opposite ways (a zero-area fold): both are dropped.
     pub fold_removed: u64,
+    /// Caps (slivers along a sharp edge) flipped with the triangle across their
+    /// long edge (see `caps.rs`).
+    pub cap_flips: u64,
 }
 
 /// How one quad splits into triangles, as corner indices 0..4 of the quad.
@@ -183,9 +187,9 @@ pub fn finalize_on(
         vertices: n_out,
         ..FinalStats::default()
     };
-    triangulate_all(store, map, &mut tri, &mut stats, pool)?;
+    let marks = triangulate_all(store, map, &mut tri, &mut stats, pool)?;
     sink.begin(stats.vertices, stats.triangles)?;
-    write_vertices(store, map, sink)?;
+    write_vertices(store, map, marks, sink)?;
     tri.replay(stats.triangles, sink)?;
     sink.finish()?;
     Ok(stats)
@@ -217,6 +221,28 @@ struct SlabTriangles {
     z: usize,
     triangles: Vec<([u32; 3], bool)>,
     degenerate: u64,
+    /// Its caps (see `caps.rs`).
+    caps: Vec<Cap>,
+    /// (edge key, triangle) for every edge joining two sharp vertices.
+    sharp_edges: Vec<(u64, usize)>,
+}
+
+impl CapSlab for SlabTriangles {
+    fn z(&self) -> usize {
+        self.z
+    }
+    fn caps(&self) -> &[Cap] {
+        &self.caps
+    }
+    fn triangle(&self, i: usize) -> [u32; 3] {
+        self.triangles[i].0
+    }
+    fn len(&self) -> usize {
+        self.triangles.len()
+    }
+    fn sharp_edges(&self) -> &[(u64, usize)] {
+        &self.sharp_edges
+    }
 }
 
 /// Slabs on either side whose triangles can share all three vertices with one
@@ -269,6 +295,20 @@ impl SameVertexTriangles {
         }
     }
 
+    /// Re-files triangle `i` of slab `z` after a cap flip changed it from
+    /// `old` to `new`.
+    fn replace(&mut self, (z, i): (usize, usize), old: [u32; 3], new: [u32; 3]) {
+        let (s_old, _) = Self::key(old);
+        if let Some(v) = self.sets.get_mut(&s_old) {
+            v.retain(|e| !(e.0 == z && e.1 == i));
+            if v.is_empty() {
+                self.sets.remove(&s_old);
+            }
+        }
+        let (s, o) = Self::key(new);
+        self.sets.entry(s).or_default().push((z, i, o, true));
+    }
+
     fn remove(&mut self, part: &SlabTriangles) {
         for &(t, touches) in &part.triangles {
             if touches {
@@ -312,14 +352,15 @@ impl SameVertexTriangles {
     }
 }
 
-/// Sweep 1: every slab's quads → compact triangles on the spool.
+/// Sweep 1: every slab's quads → compact triangles on the spool. Returns the
+/// cap apexes to write as sharp (sorted global ids).
 fn triangulate_all(
     store: &ChunkStore,
     map: &MergeMap,
     spool: &mut TriangleSpool,
     stats: &mut FinalStats,
     pool: Option<&rayon::ThreadPool>,
-) -> Result<()> {
+) -> Result<VecDeque<u64>> {
     use rayon::prelude::*;
     let mut window = VertexWindow::default();
     let n = store.n_slabs();
@@ -329,6 +370,7 @@ fn triangulate_all(
     let mut pending: VecDeque<SlabTriangles> = VecDeque::new();
     let mut written: VecDeque<SlabTriangles> = VecDeque::new();
     let mut same = SameVertexTriangles::default();
+    let mut caps = CapFlips::default();
     for z0 in (0..n).step_by(BATCH_SLABS) {
         let z1 = (z0 + BATCH_SLABS).min(n);
         window.advance(store, z0, z1 - 1)?;
@@ -348,25 +390,64 @@ fn triangulate_all(
         for part in parts.drain(..) {
             let part = part?;
             same.add(&part);
+            caps.add(&part);
             pending.push_back(part);
         }
         while pending
             .front()
             .is_some_and(|p| p.z + PAIR_REACH < z1 || z1 == n)
         {
+            let Some(z) = pending.front().map(|p| p.z) else {
+                break;
+            };
+            while written.front().is_some_and(|w| w.z + PAIR_REACH < z) {
+                if let Some(w) = written.pop_front() {
+                    same.remove(&w);
+                    caps.remove(&w);
+                }
+            }
+            flip_caps(z, &mut caps, &mut pending, &written, &mut same);
             let Some(part) = pending.pop_front() else {
                 break;
             };
-            while written.front().is_some_and(|w| w.z + PAIR_REACH < part.z) {
-                if let Some(w) = written.pop_front() {
-                    same.remove(&w);
-                }
-            }
             write_slab_triangles(&part, &mut same, spool, stats)?;
             written.push_back(part);
         }
     }
-    Ok(())
+    stats.cap_flips = caps.count;
+    Ok(sorted_marks(std::mem::take(&mut caps.marks)))
+}
+
+/// Decides and applies the cap flips whose earlier triangle lies in slab `z`
+/// (the front of `pending`), before it is written.
+fn flip_caps(
+    z: usize,
+    caps: &mut CapFlips,
+    pending: &mut VecDeque<SlabTriangles>,
+    written: &VecDeque<SlabTriangles>,
+    same: &mut SameVertexTriangles,
+) {
+    fn as_dyn(p: &SlabTriangles) -> &dyn CapSlab {
+        p
+    }
+    let flips = caps.decide(z, pending.iter().map(as_dyn), written.iter().map(as_dyn));
+    for f in flips {
+        let (Some(ci), Some(pi)) = (
+            pending.iter().position(|p| p.z == f.cap.0),
+            pending.iter().position(|p| p.z == f.partner.0),
+        ) else {
+            continue;
+        };
+        let (old_cap, t1) = pending[ci].triangles[f.cap.1];
+        let (old_partner, t2) = pending[pi].triangles[f.partner.1];
+        let touches = t1 || t2;
+        pending[ci].triangles[f.cap.1] = (f.new_cap, touches);
+        pending[pi].triangles[f.partner.1] = (f.new_partner, touches);
+        if touches {
+            same.replace(f.cap, old_cap, f.new_cap);
+            same.replace(f.partner, old_partner, f.new_partner);
+        }
+    }
 }
 
 /// Filters slab `part`'s triangles in order and appends the survivors.
@@ -442,9 +523,41 @@ fn triangulate_one(
     let compact = ids.map(|id| (id - map.merged_below(id)) as u32);
     let touches = ids.iter().any(|&id| map.is_target(id));
     for t in tris {
+        let index = out.triangles.len();
         out.triangles.push((t.map(|i| compact[i]), touches));
+        note_sharp_edges(t, &ids, &pos, &class, &compact, index, out);
     }
     Ok(())
+}
+
+/// Files triangle `t` (corners of a quad) of slab `out` under its edges that
+/// join two sharp vertices, and as a cap if it is one.
+fn note_sharp_edges(
+    t: &[usize; 3],
+    ids: &[u64; 4],
+    pos: &[[f32; 3]; 4],
+    class: &[u8; 4],
+    compact: &[u32; 4],
+    index: usize,
+    out: &mut SlabTriangles,
+) {
+    let sharp = |k: usize| class[t[k]] >= 1;
+    for k in 0..3 {
+        if sharp(k) && sharp((k + 1) % 3) {
+            let key = edge_key(compact[t[k]], compact[t[(k + 1) % 3]]);
+            out.sharp_edges.push((key, index));
+        }
+    }
+    if let Some(apex) = cap_apex(t.map(|i| pos[i])) {
+        if sharp((apex + 1) % 3) && sharp((apex + 2) % 3) {
+            out.caps.push(Cap {
+                tri: index,
+                apex,
+                apex_id: ids[t[apex]],
+                apex_sharp: sharp(apex),
+            });
+        }
+    }
 }
 
 fn out_of_window(q: &QuadRecord, id: u64, z: usize) -> Error {
@@ -457,8 +570,14 @@ fn out_of_window(q: &QuadRecord, id: u64, z: usize) -> Error {
     ))
 }
 
-/// Sweep 2a: the vertices not merged away, in id order, with class overrides.
-fn write_vertices(store: &ChunkStore, map: &MergeMap, sink: &mut dyn MeshSink) -> Result<()> {
+/// Sweep 2a: the vertices not merged away, in id order, with class overrides;
+/// `marks` (sorted ids: flipped cap apexes) are written as sharp-edge vertices.
+fn write_vertices(
+    store: &ChunkStore,
+    map: &MergeMap,
+    mut marks: VecDeque<u64>,
+    sink: &mut dyn MeshSink,
+) -> Result<()> {
     let mut merged = map.sources().peekable();
     let mut overrides = map.overrides().peekable();
     let mut buf = Vec::new();
@@ -467,10 +586,14 @@ fn write_vertices(store: &ChunkStore, map: &MergeMap, sink: &mut dyn MeshSink) -
         let base = store.base(z).unwrap_or(0);
         for (i, v) in buf.iter().enumerate() {
             let id = base + i as u64;
-            let class = match overrides.next_if(|o| o.0 == id) {
+            let mut class = match overrides.next_if(|o| o.0 == id) {
                 Some((_, c)) => c,
                 None => v.class,
             };
+            if marks.front() == Some(&id) {
+                marks.pop_front();
+                class = class.max(1);
+            }
             if merged.next_if_eq(&id).is_none() {
                 sink.vertex(v.pos, class)?;
             }
@@ -687,7 +810,7 @@ mod tests {
         SlabTriangles {
             z,
             triangles: tris.iter().map(|&t| (t, true)).collect(),
-            degenerate: 0,
+            ..SlabTriangles::default()
         }
     }
 

@@ -20,6 +20,7 @@
 //! The mesh is never held in memory as a whole: memory is bounded by five decoded
 //! slabs plus the merge map, whatever the number of slabs.
 
+mod caps;
 pub mod chunk;
 pub mod finalize;
 pub mod info;

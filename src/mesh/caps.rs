@@ -1,0 +1,256 @@
+//! Cap flips in the final pass: a sliver triangle lying along a sharp edge is
+//! turned so the edge runs through its apex.
+//!
+//! Merging collapses quads, and the diagonal rule joins two sharp vertices; both
+//! can leave a *cap*: a triangle (a, b, s) whose angle at s is nearly 180°, its
+//! long edge a–b joining two sharp vertices, its apex s lying on the feature line
+//! between them. The cap's normal is that of neither face, so the dihedral angle
+//! across a–b reads about 165° and FINDSHARP breaks the feature there, leaving
+//! two vertices of degree 1 a voxel or two apart. Flipping the edge a–b of the
+//! cap and the triangle (b, a, x) across it gives (a, x, s) and (x, b, s): the
+//! feature now runs a–s–b with one face on each side, and s (if MERGESHARP had
+//! classed it smooth) is written as a sharp-edge vertex, since it lies on the
+//! feature. The paper does not discuss caps.
+//!
+//! ```text
+//!        x                        x
+//!       ╱ ╲                      ╱│╲
+//!      ╱   ╲                    ╱ │ ╲
+//!     a─────b      ──▶         a  │  b
+//!      ╲ s ╱  (s on a–b)        ╲ │ ╱
+//!       ‾‾‾                      ‾s‾
+//! ```
+//!
+//! A flip is made only when the edge a–b has exactly one other triangle, that
+//! triangle runs it the opposite way (consistent orientation), x is not s, no
+//! triangle of the window already has the edge x–s (a flip would make it
+//! non-manifold), and neither triangle has been flipped before. Decisions are
+//! taken in write order, so they do not depend on the thread count.
+
+use std::collections::{HashMap, HashSet, VecDeque};
+
+/// A triangle with an angle at least this large (degrees) is a cap.
+pub const CAP_ANGLE_DEG: f64 = 160.0;
+
+/// A cap found while triangulating: triangle `tri` of its slab, whose corner
+/// `apex` (0..3) has the large angle; the other two corners are sharp.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) struct Cap {
+    pub tri: usize,
+    pub apex: usize,
+    /// Global (pre-compaction) id of the apex vertex, for its class.
+    pub apex_id: u64,
+    /// The apex is already sharp (class ≥ 1).
+    pub apex_sharp: bool,
+}
+
+/// The corner of triangle `p` whose angle is at least [`CAP_ANGLE_DEG`], if
+/// any (at most one corner can be obtuse).
+pub(super) fn cap_apex(p: [[f32; 3]; 3]) -> Option<usize> {
+    let cos_cap = CAP_ANGLE_DEG.to_radians().cos();
+    (0..3).find(|&k| {
+        let (q, r, s) = (p[k], p[(k + 1) % 3], p[(k + 2) % 3]);
+        let u = [0, 1, 2].map(|d| r[d] as f64 - q[d] as f64);
+        let v = [0, 1, 2].map(|d| s[d] as f64 - q[d] as f64);
+        let uu: f64 = u.iter().map(|c| c * c).sum();
+        let vv: f64 = v.iter().map(|c| c * c).sum();
+        let uv: f64 = (0..3).map(|d| u[d] * v[d]).sum();
+        uu > 0.0 && vv > 0.0 && uv <= cos_cap * (uu * vv).sqrt()
+    })
+}
+
+/// Key of the undirected edge {a, b}.
+pub(super) fn edge_key(a: u32, b: u32) -> u64 {
+    (u64::from(a.min(b)) << 32) | u64::from(a.max(b))
+}
+
+/// The slab triangles a cap decision reads and changes.
+pub(super) trait CapSlab {
+    /// The slab's z.
+    fn z(&self) -> usize;
+    /// Its caps, in triangle order.
+    fn caps(&self) -> &[Cap];
+    /// Triangle `i` (output ids).
+    fn triangle(&self, i: usize) -> [u32; 3];
+    /// Number of triangles.
+    fn len(&self) -> usize;
+    /// Edges joining two sharp vertices: (edge key, triangle index).
+    fn sharp_edges(&self) -> &[(u64, usize)];
+}
+
+/// One flip to apply: triangle `cap` = (a, b, s) and `partner` = (b, a, x),
+/// each as (slab, index), become (a, x, s) and (x, b, s).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) struct Flip {
+    pub cap: (usize, usize),
+    pub partner: (usize, usize),
+    pub new_cap: [u32; 3],
+    pub new_partner: [u32; 3],
+    /// The apex's global id when it must be written as sharp.
+    pub mark: Option<u64>,
+}
+
+/// The sharp-edge index of the slabs in the window and the triangles already
+/// flipped.
+#[derive(Default)]
+pub(super) struct CapFlips {
+    edges: HashMap<u64, Vec<(usize, usize)>>,
+    flipped: HashSet<(usize, usize)>,
+    /// Apexes to write as sharp-edge vertices (global ids), unsorted.
+    pub marks: Vec<u64>,
+    /// Flips made.
+    pub count: u64,
+}
+
+impl CapFlips {
+    /// Indexes a slab's sharp edges (call when it enters the window).
+    pub fn add(&mut self, part: &dyn CapSlab) {
+        for &(key, i) in part.sharp_edges() {
+            self.edges.entry(key).or_default().push((part.z(), i));
+        }
+    }
+
+    /// Forgets a slab that has left the window: written, and no triangle
+    /// sharing an edge with a pending one. (A written slab stays indexed until
+    /// then, so an edge's triangles are all counted: a cap beside a
+    /// non-manifold edge is never flipped.)
+    pub fn remove(&mut self, part: &dyn CapSlab) {
+        let z = part.z();
+        for &(key, _) in part.sharp_edges() {
+            if let Some(v) = self.edges.get_mut(&key) {
+                v.retain(|e| e.0 != z);
+                if v.is_empty() {
+                    self.edges.remove(&key);
+                }
+            }
+        }
+        self.flipped.retain(|e| e.0 != z);
+    }
+
+    /// The flips whose earlier triangle lies in slab `z`, about to be written.
+    /// `pending` holds slabs z ..= z + reach (z first), `written` the slabs
+    /// before z that triangles sharing a vertex with slab z's may lie in.
+    pub fn decide<'a, P, W>(&mut self, z: usize, pending: P, written: W) -> Vec<Flip>
+    where
+        P: Iterator<Item = &'a dyn CapSlab> + Clone,
+        W: Iterator<Item = &'a dyn CapSlab> + Clone,
+    {
+        let mut proposals = Vec::new();
+        for part in pending.clone() {
+            for cap in part.caps() {
+                if let Some(f) = self.propose(part, cap, z, pending.clone()) {
+                    proposals.push(f);
+                }
+            }
+        }
+        if proposals.is_empty() {
+            return proposals;
+        }
+        let wanted: HashSet<u64> = proposals
+            .iter()
+            .map(|f: &Flip| edge_key(f.new_cap[1], f.new_cap[2]))
+            .collect();
+        let mut existing = existing_edges(&wanted, pending.chain(written));
+        let mut flips = Vec::new();
+        for f in proposals {
+            let busy = self.flipped.contains(&f.cap) || self.flipped.contains(&f.partner);
+            // A flip made just before may have created this x–s edge too.
+            if busy || !existing.insert(edge_key(f.new_cap[1], f.new_cap[2])) {
+                continue;
+            }
+            self.flipped.insert(f.cap);
+            self.flipped.insert(f.partner);
+            if let Some(m) = f.mark {
+                self.marks.push(m);
+            }
+            self.count += 1;
+            flips.push(f);
+        }
+        flips
+    }
+
+    /// The flip of `cap` (in `part`) if its partner is known, unflipped, runs
+    /// the long edge the other way, and the pair's earlier slab is `z`.
+    fn propose<'a, P>(&self, part: &dyn CapSlab, cap: &Cap, z: usize, pending: P) -> Option<Flip>
+    where
+        P: Iterator<Item = &'a dyn CapSlab>,
+    {
+        let me = (part.z(), cap.tri);
+        if self.flipped.contains(&me) {
+            return None;
+        }
+        let t = part.triangle(cap.tri);
+        let (a, b, s) = (t[(cap.apex + 1) % 3], t[(cap.apex + 2) % 3], t[cap.apex]);
+        let others: Vec<(usize, usize)> = self
+            .edges
+            .get(&edge_key(a, b))?
+            .iter()
+            .copied()
+            .filter(|&e| e != me)
+            .collect();
+        let [partner] = others[..] else {
+            return None;
+        };
+        if me.0.min(partner.0) != z || self.flipped.contains(&partner) {
+            return None;
+        }
+        let slabs: Vec<&dyn CapSlab> = pending.collect();
+        let p = slabs.iter().find(|s| s.z() == partner.0)?;
+        let pt = (partner.1 < p.len()).then(|| p.triangle(partner.1))?;
+        // The partner must run b → a; x is its third vertex.
+        let k = (0..3).find(|&k| pt[k] == b && pt[(k + 1) % 3] == a)?;
+        let x = pt[(k + 2) % 3];
+        if x == s {
+            return None;
+        }
+        Some(Flip {
+            cap: me,
+            partner,
+            new_cap: [a, x, s],
+            new_partner: [x, b, s],
+            mark: (!cap.apex_sharp).then_some(cap.apex_id),
+        })
+    }
+}
+
+/// Which of the `wanted` edges some triangle of `slabs` already has.
+fn existing_edges<'a>(
+    wanted: &HashSet<u64>,
+    slabs: impl Iterator<Item = &'a dyn CapSlab>,
+) -> HashSet<u64> {
+    let mut found = HashSet::new();
+    for part in slabs {
+        for i in 0..part.len() {
+            let t = part.triangle(i);
+            for k in 0..3 {
+                let key = edge_key(t[k], t[(k + 1) % 3]);
+                if wanted.contains(&key) {
+                    found.insert(key);
+                }
+            }
+        }
+    }
+    found
+}
+
+/// Sorted, distinct marks (for the vertex sweep).
+pub(super) fn sorted_marks(mut marks: Vec<u64>) -> VecDeque<u64> {
+    marks.sort_unstable();
+    marks.dedup();
+    marks.into()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cap_is_a_triangle_with_an_angle_of_160_degrees_or_more() {
+        let flat = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [1.0, 0.1, 0.0]];
+        assert_eq!(cap_apex(flat), Some(2));
+        let fair = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [1.0, 1.0, 0.0]];
+        assert_eq!(cap_apex(fair), None);
+        let point = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]];
+        assert_eq!(cap_apex(point), None);
+    }
+}
