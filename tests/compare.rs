@@ -5,6 +5,23 @@ mod common;
 
 use common::run;
 
+/// `crease compare VOL --iso 15500 --truth TRUTH --json`, which must succeed.
+fn compare_json(vol: &std::path::Path, truth: &std::path::Path) -> serde_json::Value {
+    let out = run(&[
+        "compare",
+        vol.to_str().unwrap(),
+        "--iso",
+        "15500",
+        "--truth",
+        truth.to_str().unwrap(),
+        "--json",
+        "--quiet",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 #[test]
 fn compare_reports_the_five_reconstructions() {
     let dir = tempfile::tempdir().unwrap();
@@ -21,22 +38,7 @@ fn compare_reports_the_five_reconstructions() {
         vol.to_str().unwrap(),
     ]);
     assert!(out.status.success());
-    let out = run(&[
-        "compare",
-        vol.to_str().unwrap(),
-        "--iso",
-        "15500",
-        "--truth",
-        truth.to_str().unwrap(),
-        "--json",
-        "--quiet",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = compare_json(&vol, &truth);
     let rows = v["rows"].as_array().unwrap();
     let names: Vec<String> = rows
         .iter()
@@ -102,22 +104,7 @@ fn reliable_mergesharp_has_the_lowest_degree_error_on_the_demo_block() {
     synth.extend(["--truth".into(), p(&truth), "-o".into(), p(&vol)]);
     let synth: Vec<&str> = synth.iter().map(String::as_str).collect();
     assert!(run(&synth).status.success());
-    let out = run(&[
-        "compare",
-        &p(&vol),
-        "--iso",
-        "15500",
-        "--truth",
-        &p(&truth),
-        "--json",
-        "--quiet",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = compare_json(&vol, &truth);
     let errors: Vec<u64> = v["rows"]
         .as_array()
         .unwrap()
