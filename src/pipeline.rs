@@ -670,7 +670,7 @@ pub fn extract(
         let selection = select(&table, grid.dims, &params.select);
         report.selection = selection.stats;
         report.mesh.selected = selection.selected.len() as u64;
-        build_merge_map(&selection, &near)?
+        build_merge_map(&selection, &near, &grid)?
     } else {
         MergeMap::new()
     };
@@ -709,6 +709,7 @@ pub fn extract(
 fn build_merge_map(
     selection: &crate::sharp::select::Selection,
     near: &[NearCube],
+    grid: &Grid,
 ) -> Result<MergeMap> {
     let mut pairs = Vec::new();
     for c in near {
@@ -720,7 +721,31 @@ fn build_merge_map(
             }
         }
     }
-    MergeMap::from_pairs(pairs, Vec::new())
+    // Completed corners: written at their point, as corners.
+    let moved: Vec<(u64, [f32; 3])> = selection
+        .moved
+        .iter()
+        .map(|&(id, u)| {
+            let w = grid.world(u.map(f64::from));
+            (id, [w[0] as f32, w[1] as f32, w[2] as f32])
+        })
+        .collect();
+    let classes = moved
+        .iter()
+        .map(|m| (m.0, crate::mesh::CLASS_CORNER))
+        .collect();
+    MergeMap::from_pairs(pairs, classes)?.with_moves(moved)
+}
+
+/// A world-space direction as a unit direction in τ-space (0 stays 0).
+fn unit_direction(grid: &Grid, d: [f64; 3]) -> [f32; 3] {
+    let u = [0, 1, 2].map(|k| d[k] / grid.spacing[k]);
+    let n = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+    if n > 0.0 && n.is_finite() {
+        u.map(|c| (c / n) as f32)
+    } else {
+        [0.0; 3]
+    }
 }
 
 /// Counts sharp classes on their way to the real sink.
@@ -1058,6 +1083,7 @@ impl<'a> Pass1<'a> {
                     corner: v.rank >= 3,
                     linf: v.linf_dist as f32,
                     unit_pos: [u[0] as f32, u[1] as f32, u[2] as f32],
+                    edge_dir: unit_direction(&self.grid, v.edge_dir),
                 });
                 near_cells.push(cell);
             }

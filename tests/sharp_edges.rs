@@ -693,3 +693,44 @@ fn extract_refuses_a_bad_edges_path_before_working() {
     assert_clean_failure(&out, 2, &["e.stl", "sharp-edge format"]);
     assert!(!mesh.exists());
 }
+
+/// A box at 45°,45° points four corners along ±y: there RELIABLEGRAD leaves no
+/// gradient in the corner cubes' 8×8×8 subgrids, no cube is classed corner and
+/// the three edge chains stop short. Corner completion puts a corner where
+/// their lines meet; without it those four corners are missing.
+#[test]
+fn corner_completion_finds_the_corners_no_cube_classed() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let (vol, truth, mesh, report) = (p("b.nhdr"), p("b.json"), p("b.ply"), p("r.json"));
+    let out = run(&[
+        "synth", "box", "--dims", "48,48,48", "--rotate", "45,45,0", "--truth", &truth, "-o", &vol,
+    ]);
+    assert!(out.status.success());
+    let extract = |extra: &[&str]| {
+        let mut args = vec![
+            "extract", &vol, "--iso", "15500", "-o", &mesh, "--truth", &truth, "--report", &report,
+        ];
+        args.extend_from_slice(extra);
+        let out = run(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        report_of(Path::new(&report))
+    };
+    let r = extract(&[]);
+    let s = &r["sharp_graph"];
+    assert_eq!(r["selection"]["completed_corners"], 4, "{}", r["selection"]);
+    assert_eq!(s["degree"]["3"], 8, "{s}");
+    assert_eq!(s["degree_error"], 0, "{s}");
+    let t = &s["truth"];
+    assert!(
+        t["corner_distance_max_voxels"].as_f64().unwrap() < 0.5,
+        "{t}"
+    );
+    let r = extract(&["--no-corner-completion"]);
+    assert_eq!(r["selection"]["completed_corners"], 0);
+    assert!(r["sharp_graph"]["degree"]["3"].as_u64().unwrap() < 8);
+}

@@ -11,6 +11,7 @@ use crease::mesh::MeshSink;
 use crease::mesh::{create_writer_with, WriterOptions};
 use crease::output::AtomicFile;
 use crease::pipeline::{extract, ExtractParams, ExtractReport, Method};
+use crease::sharp::corners::CornerParams;
 use crease::sharp::select::SelectParams;
 use crease::sharp::{PlaneOffset, PositionParams};
 use crease::volume::VolumeInfo;
@@ -85,6 +86,10 @@ pub struct ExtractArgs {
     /// Plain DMC vertices: no selection and merging of sharp vertices.
     #[arg(long)]
     pub no_merge: bool,
+    /// Do not place corners where three straight sharp edges run into one point
+    /// that no cube classed as a corner (MERGESHARP's selection as in the paper).
+    #[arg(long)]
+    pub no_corner_completion: bool,
     /// Singular values below this fraction of the largest count as zero.
     #[arg(long, default_value_t = 0.1)]
     pub sv_threshold: f64,
@@ -270,6 +275,10 @@ fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
         },
         select: SelectParams {
             max_linf: (0.5 + args.far_dist) as f32,
+            corners: CornerParams {
+                enabled: !args.no_corner_completion,
+                ..CornerParams::default()
+            },
             ..SelectParams::default()
         },
         merge: !args.no_merge,

@@ -510,7 +510,7 @@ fn triangulate_one(
         let v = window
             .get_near(ids[i], z)
             .ok_or_else(|| out_of_window(q, ids[i], z))?;
-        pos[i] = v.pos;
+        pos[i] = map.moved_to(ids[i]).unwrap_or(v.pos);
         class[i] = map.class_override(ids[i]).unwrap_or(v.class);
     }
     let split = triangulate_quad(ids, &pos, class);
@@ -595,7 +595,7 @@ fn write_vertices(
                 class = class.max(1);
             }
             if merged.next_if_eq(&id).is_none() {
-                sink.vertex(v.pos, class)?;
+                sink.vertex(map.moved_to(id).unwrap_or(v.pos), class)?;
             }
         }
     }

@@ -12,7 +12,7 @@ use crate::error::{Error, Result};
 ///
 /// Invariants (checked by [`MergeMap::from_pairs`]): every source has exactly one
 /// target, no target is itself merged away (no chains), no vertex maps to itself.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct MergeMap {
     /// (source, target), sorted by source, sources distinct.
     pairs: Vec<(u64, u64)>,
@@ -20,6 +20,9 @@ pub struct MergeMap {
     targets: Vec<u64>,
     /// (vertex, class), sorted by vertex, vertices distinct.
     classes: Vec<(u64, u8)>,
+    /// (vertex, new world position), sorted by vertex, vertices distinct: the
+    /// corners that corner completion placed.
+    moved: Vec<(u64, [f32; 3])>,
 }
 
 impl MergeMap {
@@ -48,7 +51,7 @@ impl MergeMap {
         let map = MergeMap {
             pairs,
             targets,
-            classes: Vec::new(),
+            ..MergeMap::default()
         };
         if let Some(&t) = map.targets.iter().find(|&&t| map.is_merged(t)) {
             return Err(Error::Other(format!(
@@ -71,6 +74,34 @@ impl MergeMap {
             )));
         }
         Ok(MergeMap { classes, ..map })
+    }
+
+    /// The map with vertices moved to new positions (their class is set by the
+    /// class overrides); an error if a vertex is moved twice or is merged away.
+    pub fn with_moves(mut self, mut moved: Vec<(u64, [f32; 3])>) -> Result<Self> {
+        moved.sort_by_key(|m| m.0);
+        if let Some(w) = moved.windows(2).find(|w| w[0].0 == w[1].0) {
+            return Err(Error::Other(format!(
+                "merge map: vertex {} moved twice",
+                w[0].0
+            )));
+        }
+        if let Some(m) = moved.iter().find(|m| self.is_merged(m.0)) {
+            return Err(Error::Other(format!(
+                "merge map: vertex {} is moved but merged away",
+                m.0
+            )));
+        }
+        self.moved = moved;
+        Ok(self)
+    }
+
+    /// The new position of `id`, if it was moved.
+    pub fn moved_to(&self, id: u64) -> Option<[f32; 3]> {
+        self.moved
+            .binary_search_by_key(&id, |m| m.0)
+            .ok()
+            .map(|i| self.moved[i].1)
     }
 
     /// Number of merged (dropped) vertices.
@@ -120,7 +151,8 @@ impl MergeMap {
         let a = self.pairs.last().map(|p| p.0);
         let b = self.targets.last().copied();
         let c = self.classes.last().map(|c| c.0);
-        [a, b, c].into_iter().flatten().max()
+        let d = self.moved.last().map(|m| m.0);
+        [a, b, c, d].into_iter().flatten().max()
     }
 
     /// Merged sources in increasing id order (for streaming the vertex list).

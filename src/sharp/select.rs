@@ -22,7 +22,8 @@
 //!   vertices become a triangle of the mesh, and if that triangle has an angle
 //!   above `max_triangle_angle_deg` it is (nearly) zero-area.
 
-use std::collections::HashMap;
+use super::corners::{complete_corners, CornerParams};
+use std::collections::{HashMap, HashSet};
 
 /// A cube's sharp vertex, as the selection needs it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -37,6 +38,8 @@ pub struct SharpCandidate {
     pub linf: f32,
     /// The point in unit-grid (τ-space) coordinates.
     pub unit_pos: [f32; 3],
+    /// For an edge: the edge's unit direction in τ-space; 0 for a corner.
+    pub edge_dir: [f32; 3],
 }
 
 /// Every sharp candidate of the volume, gathered slab by slab.
@@ -97,6 +100,8 @@ pub struct SelectParams {
     /// 1.0: selected cubes are at least two cubes apart, so the points of one
     /// feature curve are about two voxels apart and never this close.
     pub min_separation: f32,
+    /// Corner completion before the selection (see `corners.rs`).
+    pub corners: CornerParams,
 }
 
 impl Default for SelectParams {
@@ -105,6 +110,7 @@ impl Default for SelectParams {
             max_linf: 2.5,
             max_triangle_angle_deg: 140.0,
             min_separation: 1.0,
+            corners: CornerParams::default(),
         }
     }
 }
@@ -128,6 +134,8 @@ pub struct SelectStats {
     pub joined: u64,
     /// Skipped: would make a degenerate triangle.
     pub degenerate: u64,
+    /// Corners placed by corner completion where three edge chains meet.
+    pub completed_corners: u64,
 }
 
 /// The outcome: what is selected and what merges where.
@@ -140,6 +148,9 @@ pub struct Selection {
     pub cover: HashMap<u64, u64>,
     /// Counts.
     pub stats: SelectStats,
+    /// Selected vertices whose point corner completion moved: (vertex, τ-space
+    /// point), to be written there as corners.
+    pub moved: Vec<(u64, [f32; 3])>,
 }
 
 /// Linear key of a cube in a grid of `dims` vertices.
@@ -173,7 +184,19 @@ fn max_angle_deg(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> f32 {
 
 /// The greedy selection over the whole table (paper Section 5).
 pub fn select(table: &SharpVertexTable, dims: [usize; 3], params: &SelectParams) -> Selection {
-    let mut order: Vec<&SharpCandidate> = table.entries.iter().collect();
+    let completed = complete_corners(&table.entries, dims, &params.corners);
+    let as_corners: Vec<SharpCandidate> = completed
+        .moved
+        .iter()
+        .map(|&(i, q)| as_corner(&table.entries[i], q))
+        .collect();
+    let moved_ids: HashSet<u64> = as_corners.iter().map(|c| c.vertex).collect();
+    let mut order: Vec<&SharpCandidate> = table
+        .entries
+        .iter()
+        .filter(|c| !moved_ids.contains(&c.vertex))
+        .chain(&as_corners)
+        .collect();
     // Corners first, then closer to the cube centre, then by cube index: a total,
     // deterministic order.
     order.sort_by(|a, b| {
@@ -182,7 +205,13 @@ pub fn select(table: &SharpVertexTable, dims: [usize; 3], params: &SelectParams)
             .then(a.linf.total_cmp(&b.linf))
             .then(cube_key(a.cube, dims).cmp(&cube_key(b.cube, dims)))
     });
-    let mut sel = Selection::default();
+    let mut sel = Selection {
+        stats: SelectStats {
+            completed_corners: as_corners.len() as u64,
+            ..SelectStats::default()
+        },
+        ..Selection::default()
+    };
     // Selected cubes by coarse bucket (cube / 4) for the neighbourhood search.
     let mut buckets: HashMap<[u32; 3], Vec<usize>> = HashMap::new();
     // Selected vertex id → its index in `selected`.
@@ -238,8 +267,26 @@ pub fn select(table: &SharpVertexTable, dims: [usize; 3], params: &SelectParams)
         buckets.entry(bucket_of(c.cube)).or_default().push(idx);
         cover_neighbours(&mut sel.cover, c, dims);
         sel.stats.selected += 1;
+        if moved_ids.contains(&c.vertex) {
+            sel.moved.push((c.vertex, c.unit_pos));
+            cover_around_point(&mut sel.cover, c, home, dims);
+        }
     }
     sel
+}
+
+/// Candidate `c` carrying the completed corner at `q`.
+fn as_corner(c: &SharpCandidate, q: [f32; 3]) -> SharpCandidate {
+    let linf = (0..3)
+        .map(|k| (q[k] - (c.cube[k] as f32 + 0.5)).abs())
+        .fold(0.0f32, f32::max);
+    SharpCandidate {
+        corner: true,
+        unit_pos: q,
+        linf,
+        edge_dir: [0.0; 3],
+        ..*c
+    }
 }
 
 fn bucket_of(cube: [u32; 3]) -> [u32; 3] {
@@ -327,6 +374,38 @@ fn point_cube(p: [f32; 3], dims: [usize; 3]) -> Option<[u32; 3]> {
     Some(out)
 }
 
+/// A completed corner's point can lie a cube or two from the cube that carries
+/// it: the cubes around the point (its cube and 26 neighbours, as far as the
+/// final pass reaches from the carrier: three cubes, two slabs) join its cover
+/// too, so the three edge chains end at the corner and not a cube short of it.
+fn cover_around_point(
+    cover: &mut HashMap<u64, u64>,
+    c: &SharpCandidate,
+    home: Option<[u32; 3]>,
+    dims: [usize; 3],
+) {
+    let Some(h) = home else {
+        return;
+    };
+    let dz_max = (crate::mesh::finalize::WINDOW_REACH - 1) as i64;
+    for dz in -1i64..=1 {
+        for dy in -1i64..=1 {
+            for dx in -1i64..=1 {
+                let n = [h[0] as i64 + dx, h[1] as i64 + dy, h[2] as i64 + dz];
+                if (0..3).any(|d| n[d] < 0 || n[d] as usize + 1 >= dims[d]) {
+                    continue;
+                }
+                let reach = (0..3).all(|d| (n[d] - c.cube[d] as i64).abs() <= 3);
+                if !reach || (n[2] - c.cube[2] as i64).abs() > dz_max {
+                    continue;
+                }
+                let key = cube_key([n[0] as u32, n[1] as u32, n[2] as u32], dims);
+                cover.entry(key).or_insert(c.vertex);
+            }
+        }
+    }
+}
+
 /// Marks `c`'s cube and its 26 neighbours covered by `c` (first cover wins).
 fn cover_neighbours(cover: &mut HashMap<u64, u64>, c: &SharpCandidate, dims: [usize; 3]) {
     for dz in -1i64..=1 {
@@ -363,6 +442,7 @@ mod tests {
             corner,
             linf,
             unit_pos,
+            edge_dir: [0.0; 3],
         }
     }
 
