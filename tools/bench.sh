@@ -15,11 +15,28 @@
 # 1024^3 u16 volume from a file and from stdin, a 2048x2048x256 one from stdin,
 # and (with --memory-8g) a 2048^3 u8 volume (8 G voxels) streamed from stdin.
 #
-# Usage: tools/bench.sh [RUNS] | tools/bench.sh --memory [--memory-8g]
+# Usage: tools/bench.sh [--only NAME] [RUNS] | tools/bench.sh --memory [--memory-8g]
+#   --only NAME  only the volumes whose name contains NAME (box, block, engine)
+#   BIN=FILE     benchmark that binary instead of building this checkout's
+#                (e.g. a reference build, to compare in the same session)
+#   VOLDIR=DIR   keep the synthesized volumes there between runs (default: a
+#                temp dir removed at the end)
+# The individual wall times of each row go to stderr, to judge the noise.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release -q
-BIN=$(realpath "${CARGO_TARGET_DIR:-target}/release/crease")
+if [ "${1:-}" = --help ] || [ "${1:-}" = -h ]; then
+  sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'
+  exit 0
+fi
+ONLY=
+if [ "${1:-}" = --only ]; then
+  ONLY=${2:?--only needs a volume name}
+  shift 2
+fi
+if [ -z "${BIN:-}" ]; then
+  cargo build --release -q
+  BIN=$(realpath "${CARGO_TARGET_DIR:-target}/release/crease")
+fi
 DIR=$(mktemp -d "${TMPDIR:-/tmp}/crease-bench.XXXXXX")
 trap 'rm -rf "$DIR"' EXIT
 
@@ -31,6 +48,8 @@ name, t, fe, *files = sys.argv[1:]
 rs = [json.load(open(f)) for f in files]
 med = lambda f: statistics.median(f(r) for r in rs)
 wall = med(lambda r: r["timings_s"]["total"])
+walls = " ".join(f'{r["timings_s"]["total"]:.2f}' for r in rs)
+print(f"{name} threads {t}: wall s {walls}", file=sys.stderr)
 dims = rs[0]["input"]["dims"]; vox = dims[0] * dims[1] * dims[2]
 cubes = rs[0]["mesh"]["active_cubes"]
 rss = max(r["peak_rss_bytes"] for r in rs) / 2**20
@@ -46,11 +65,15 @@ PY
 }
 
 speed() {
-  local runs=$1
-  "$BIN" synth box --dims 256,256,256 --rotate 20,30,40 -o "$DIR/box.nhdr" 2>/dev/null
-  "$BIN" synth block --dims 512,512,512 --spacing 1,1,1.5 --rotate 45,45,0 --noise 300 \
-    -o "$DIR/block.nhdr" 2>/dev/null
-  local vols=("$DIR/box.nhdr 256^3-box 15500" "$DIR/block.nhdr 512^3-block-45x45 15500")
+  local runs=$1 vd=${VOLDIR:-$DIR}
+  mkdir -p "$vd"
+  vd=$(realpath "$vd")
+  [ -f "$vd/box.nhdr" ] ||
+    "$BIN" synth box --dims 256,256,256 --rotate 20,30,40 -o "$vd/box.nhdr" 2>/dev/null
+  [ -f "$vd/block.nhdr" ] ||
+    "$BIN" synth block --dims 512,512,512 --spacing 1,1,1.5 --rotate 45,45,0 --noise 300 \
+      -o "$vd/block.nhdr" 2>/dev/null
+  local vols=("$vd/box.nhdr 256^3-box 15500" "$vd/block.nhdr 512^3-block-45x45 15500")
   local engine=../shared/data/engine_crop/engine_crop_149x208x110_uint8.nhdr
   if [ -f "$engine" ]; then
     local iso
@@ -65,6 +88,7 @@ speed() {
   for v in "${vols[@]}"; do
     set -- $v
     local f=$1 name=$2 iso=$3
+    [[ $name == *"$ONLY"* ]] || continue
     cat "$f" "${f%.nhdr}.raw" > /dev/null 2>&1 || true   # into the page cache
     for t in 1 2; do
       local files=()
