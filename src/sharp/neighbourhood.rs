@@ -77,17 +77,47 @@ pub struct SelectedGradient {
 /// cos 20°: the paper's agreement angle.
 const COS_20: f64 = 0.939_692_620_785_908_4;
 
+/// cos² 20°, for the comparison of squares in [`same_smooth_piece`].
+const COS2_20: f64 = COS_20 * COS_20;
+
+/// Relative margin within which [`same_smooth_piece`]'s squared comparison is
+/// not trusted and the exact one decides (the squares' rounding errors are a
+/// few 1e-16).
+const SQUARED_MARGIN: f64 = 1e-12;
+
 /// False if `gu` is a known (nonzero) gradient more than 20° from `g`: the grid
 /// edge between their vertices crosses into another smooth piece of the field,
 /// so its interpolated crossing is not on g's plane. An unknown (zero) gradient,
 /// as RELIABLEGRAD leaves near features, does not refuse the edge.
+///
+/// The test is `g·gu ≥ cos 20° · √(|g|²|gu|²)`. `g` is usable and `gu`'s
+/// square is finite and positive, so the right side is positive and finite:
+/// a negative dot product is false, and otherwise the squares
+/// (g·gu)² and cos² 20° |g|²|gu|² decide unless they are within
+/// [`SQUARED_MARGIN`] of each other, where the square root is taken as before.
+/// Both paths give the same answer for every input: outside the margin the
+/// squares' order is the order of the exact values.
 fn same_smooth_piece(g: [f32; 3], gu: [f32; 3]) -> bool {
     let dot = |a: [f32; 3], b: [f32; 3]| (0..3).map(|k| a[k] as f64 * b[k] as f64).sum::<f64>();
     let (gg, uu) = (dot(g, g), dot(gu, gu));
     if !(uu > 0.0 && uu.is_finite()) {
         return true;
     }
-    dot(g, gu) >= COS_20 * (gg * uu).sqrt()
+    let d = dot(g, gu);
+    let p = gg * uu;
+    if d < 0.0 && p > 0.0 && p.is_finite() {
+        return false;
+    }
+    let (lhs, rhs) = (d * d, COS2_20 * p);
+    if d >= 0.0 && rhs.is_finite() && rhs > 0.0 {
+        if lhs > rhs * (1.0 + SQUARED_MARGIN) {
+            return true;
+        }
+        if lhs < rhs * (1.0 - SQUARED_MARGIN) {
+            return false;
+        }
+    }
+    d >= COS_20 * p.sqrt()
 }
 
 /// What one selection saw, so tests and reports can tell which rule removed what.
@@ -374,21 +404,10 @@ impl GradientSelector {
         if !seed_can_grow(m, b) {
             return;
         }
-        loop {
-            let mut changed = false;
-            for z in 0..n {
-                for y in 0..n {
-                    changed |= grow_row(m, row_index(y, z));
-                }
-            }
-            for z in (0..n).rev() {
-                for y in (0..n).rev() {
-                    changed |= grow_row(m, row_index(y, z));
-                }
-            }
-            if !changed {
-                break;
-            }
+        if n <= 8 {
+            grow_layers(m, n);
+        } else {
+            grow_rows(m, n);
         }
     }
 
@@ -430,6 +449,91 @@ fn seed_can_grow(m: &RowMasks, b: usize) -> bool {
             || spread(r - PAD_W)
             || spread(r + PAD_W)
     })
+}
+
+/// Bits of a packed layer that may receive a neighbour from x − 1 (not bit 0
+/// of a row byte) and from x + 1 (not bit 7).
+const FROM_LOWER_X: u64 = 0xFEFE_FEFE_FEFE_FEFE;
+const FROM_UPPER_X: u64 = 0x7F7F_7F7F_7F7F_7F7F;
+
+/// Rows (y, z) of `rows` for a subgrid of n ≤ 8 as one word per z-layer,
+/// row y in byte y.
+fn pack_layers(rows: &[u32; MAX_ROWS], n: usize) -> [u64; 8] {
+    let mut out = [0u64; 8];
+    for (z, w) in out.iter_mut().enumerate().take(n) {
+        for y in 0..n {
+            *w |= u64::from(rows[row_index(y, z)] as u8) << (8 * y);
+        }
+    }
+    out
+}
+
+/// G′ for subgrids of n ≤ 8, a z-layer (8 rows of 8 bits) per word: each
+/// layer is filled within itself (x and y neighbours) from its own bits and
+/// its neighbour layers, in forward and backward sweeps until nothing changes.
+/// The same fixed point as the row sweeps (the component of Q ∪ Q_c holding
+/// the seeds), with fewer, wider steps.
+fn grow_layers(m: &mut RowMasks, n: usize) {
+    let pass = pack_layers(&m.passable, n);
+    let mut g = pack_layers(&m.component, n);
+    let grow = |g: &mut [u64; 8], z: usize| -> bool {
+        let below = if z > 0 { g[z - 1] } else { 0 };
+        let above = if z + 1 < n { g[z + 1] } else { 0 };
+        let old = g[z];
+        let mut cur = (old | below | above) & pass[z];
+        loop {
+            let next = (cur
+                | ((cur << 1) & FROM_LOWER_X)
+                | ((cur >> 1) & FROM_UPPER_X)
+                | (cur << 8)
+                | (cur >> 8))
+                & pass[z];
+            if next == cur {
+                break;
+            }
+            cur = next;
+        }
+        g[z] = cur;
+        cur != old
+    };
+    loop {
+        let mut changed = false;
+        for z in 0..n {
+            changed |= grow(&mut g, z);
+        }
+        for z in (0..n).rev() {
+            changed |= grow(&mut g, z);
+        }
+        if !changed {
+            break;
+        }
+    }
+    for (z, w) in g.iter().enumerate().take(n) {
+        for y in 0..n {
+            m.component[row_index(y, z)] = u32::from((w >> (8 * y)) as u8);
+        }
+    }
+}
+
+/// G′ for any subgrid: forward and backward sweeps over the rows, each grown
+/// by [`grow_row`], until nothing changes.
+fn grow_rows(m: &mut RowMasks, n: usize) {
+    loop {
+        let mut changed = false;
+        for z in 0..n {
+            for y in 0..n {
+                changed |= grow_row(m, row_index(y, z));
+            }
+        }
+        for z in (0..n).rev() {
+            for y in (0..n).rev() {
+                changed |= grow_row(m, row_index(y, z));
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
 }
 
 /// Grows G′ in row `r` from its neighbour rows and along the row itself,
@@ -491,4 +595,112 @@ pub(super) fn is_below(s: f32, iso: f32) -> bool {
 /// A gradient that gives a plane: finite and not (0,0,0).
 pub(crate) fn usable(g: [f32; 3]) -> bool {
     g.iter().all(|c| c.is_finite()) && g.iter().any(|&c| c != 0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic xorshift stream for the property tests below.
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            self.0
+        }
+    }
+
+    /// Masks of an n-subgrid with random passable vertices (about `density`
+    /// of 64) and seeds at the corners of the centre cube, as `grow_component`
+    /// leaves them before growing.
+    fn random_masks(rng: &mut Rng, n: usize, density: u32) -> Box<RowMasks> {
+        let mut m = RowMasks::new();
+        let b = (n - 1) / 2;
+        for z in 0..n {
+            for y in 0..n {
+                let mut bits = 0u32;
+                for x in 0..n {
+                    bits |= u32::from(rng.next() % 64 < density as u64) << x;
+                }
+                let r = row_index(y, z);
+                m.on_grid[r] = super::super::low_bits(n as u32);
+                m.passable[r] = bits;
+            }
+        }
+        for (dy, dz) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+            let r = row_index(b + dy, b + dz);
+            m.component[r] = 0b11 << b;
+            m.passable[r] |= 0b11 << b;
+        }
+        m
+    }
+
+    #[test]
+    fn layer_fill_finds_the_same_component_as_the_row_sweeps() {
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        for trial in 0..4000 {
+            let n = 2 + trial % 7;
+            let density = (trial % 64) as u32;
+            let mut a = random_masks(&mut rng, n, density);
+            let mut b = a.clone();
+            grow_layers(&mut a, n);
+            grow_rows(&mut b, n);
+            assert_eq!(a.component[..], b.component[..], "n {n}, trial {trial}");
+        }
+    }
+
+    /// The test as it was first written, with the square root always taken.
+    fn same_smooth_piece_sqrt(g: [f32; 3], gu: [f32; 3]) -> bool {
+        let dot = |a: [f32; 3], b: [f32; 3]| (0..3).map(|k| a[k] as f64 * b[k] as f64).sum::<f64>();
+        let (gg, uu) = (dot(g, g), dot(gu, gu));
+        if !(uu > 0.0 && uu.is_finite()) {
+            return true;
+        }
+        dot(g, gu) >= COS_20 * (gg * uu).sqrt()
+    }
+
+    #[test]
+    fn squared_angle_test_agrees_with_the_square_root_form() {
+        let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+        let unit = |rng: &mut Rng| (rng.next() % 2_000_001) as f32 / 1e6 - 1.0;
+        let mut near_boundary = 0;
+        for i in 0..200_000 {
+            let scale = [1e-30f32, 1e-3, 1.0, 3e4, 1e30][i % 5];
+            let g = [unit(&mut rng), unit(&mut rng), unit(&mut rng)].map(|c| c * scale);
+            if !usable(g) {
+                continue;
+            }
+            // Half the pairs lie within a hair of 20° apart.
+            let gu = if i % 2 == 0 {
+                [unit(&mut rng), unit(&mut rng), unit(&mut rng)].map(|c| c * 7.0)
+            } else {
+                let (c, s) = (COS_20 as f32, (1.0 - COS_20 * COS_20).sqrt() as f32);
+                let e = (i as f32 * 1e-9) * if i % 4 == 1 { 1.0 } else { -1.0 };
+                let ortho = [-g[1], g[0], 0.0];
+                let on = (ortho[0] * ortho[0] + ortho[1] * ortho[1]).sqrt();
+                let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+                if on == 0.0 {
+                    continue;
+                }
+                near_boundary += 1;
+                [0, 1, 2].map(|k| (c + e) * g[k] / gn + s * ortho[k] / on)
+            };
+            for u in [
+                gu,
+                [0.0; 3],
+                [f32::NAN, 1.0, 0.0],
+                [f32::INFINITY, 0.0, 0.0],
+            ] {
+                assert_eq!(
+                    same_smooth_piece(g, u),
+                    same_smooth_piece_sqrt(g, u),
+                    "{g:?} {u:?}"
+                );
+            }
+        }
+        assert!(near_boundary > 10_000);
+    }
 }
