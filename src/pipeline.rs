@@ -462,7 +462,17 @@ impl Reach {
     }
 }
 
+/// Slices a [`WindowSamples`] resolves once per slab: the subgrid's z-range
+/// (8 for the default 8×8×8 neighbourhood), with room for larger subgrids.
+const RESOLVED_SLICES: usize = crate::sharp::MAX_MERGE_SUBGRID;
+
 /// GridSamples over the pipeline's windows.
+///
+/// A slab's cubes read only the slices of their subgrid, z = c+lo ..= c+hi:
+/// their scalar and gradient slices are looked up in the rings once per slab
+/// ([`WindowSamples::resolve`]), so a sample costs an index, not a ring-slot
+/// division and a range assertion. Slices outside that range (or not held)
+/// take the ring path, with its checks.
 struct WindowSamples<'a> {
     dims: [usize; 3],
     scalars: &'a SliceWindow<f32>,
@@ -473,9 +483,62 @@ struct WindowSamples<'a> {
     usable: &'a [(usize, BitPlane)],
     /// The isovalue `above` was classified with.
     iso: f32,
+    /// z of `resolved[0]`.
+    z0: i64,
+    /// Slices z0 + k (on the grid and held by both windows), else `None`.
+    resolved: [Option<(&'a [f32], &'a [[f32; 3]])>; RESOLVED_SLICES],
 }
 
-impl WindowSamples<'_> {
+impl<'a> WindowSamples<'a> {
+    /// Samples over the windows, with no slice resolved yet.
+    fn new(
+        dims: [usize; 3],
+        scalars: &'a SliceWindow<f32>,
+        gradients: &'a SliceWindow<[f32; 3]>,
+        above: &'a [(usize, BitPlane)],
+        usable: &'a [(usize, BitPlane)],
+        iso: f32,
+    ) -> Self {
+        WindowSamples {
+            dims,
+            scalars,
+            gradients,
+            above,
+            usable,
+            iso,
+            z0: 0,
+            resolved: [None; RESOLVED_SLICES],
+        }
+    }
+
+    /// Resolves slices `z0 .. z0 + RESOLVED_SLICES` that both windows hold.
+    fn resolve(mut self, z0: i64) -> Self {
+        self.z0 = z0;
+        let (s, g) = (self.scalars.range(), self.gradients.range());
+        for (k, r) in self.resolved.iter_mut().enumerate() {
+            let z = z0 + k as i64;
+            *r = (z >= 0 && s.contains(&(z as usize)) && g.contains(&(z as usize)))
+                .then(|| {
+                    self.scalars
+                        .get(z as isize)
+                        .zip(self.gradients.get(z as isize))
+                })
+                .flatten();
+        }
+        self
+    }
+
+    /// The resolved slices holding z, if z was resolved.
+    #[inline]
+    fn slices(&self, z: isize) -> Option<(&'a [f32], &'a [[f32; 3]])> {
+        let k = (z as i64).wrapping_sub(self.z0);
+        if (0..RESOLVED_SLICES as i64).contains(&k) {
+            self.resolved[k as usize]
+        } else {
+            None
+        }
+    }
+
     #[inline]
     fn index(&self, v: [i64; 3]) -> Option<(isize, usize)> {
         let [nx, ny, nz] = self.dims;
@@ -516,13 +579,19 @@ impl GridSamples for WindowSamples<'_> {
     #[inline]
     fn scalar(&self, v: [i64; 3]) -> Option<f32> {
         let (z, i) = self.index(v)?;
-        self.scalars.get(z).map(|s| s[i])
+        match self.slices(z) {
+            Some((s, _)) => Some(s[i]),
+            None => self.scalars.get(z).map(|s| s[i]),
+        }
     }
 
     #[inline]
     fn gradient(&self, v: [i64; 3]) -> Option<[f32; 3]> {
         let (z, i) = self.index(v)?;
-        self.gradients.get(z).map(|s| s[i])
+        match self.slices(z) {
+            Some((_, g)) => Some(g[i]),
+            None => self.gradients.get(z).map(|g| g[i]),
+        }
     }
 
     fn row(&self, start: [i64; 3], scalars: &mut [f32], gradients: &mut [[f32; 3]]) -> u32 {
@@ -628,7 +697,7 @@ pub fn extract(
     };
     let (limit, table_budget, plan) = check_memory(&grid, &run_params)?;
     let mut pass = Pass1::new(grid, &run_params, file)?;
-    pass.table_budget = table_budget;
+    pass.records.table_budget = table_budget;
     pass.report.memory_limit_bytes = limit;
     pass.report.window_bytes = plan.windows_bytes;
     let nz = grid.dims[2];
@@ -650,14 +719,23 @@ pub fn extract(
         Ok(())
     })?;
     bar.finish();
-    pass.finish_near(nz.saturating_sub(2));
+    pass.flush_records()?;
+    pass.records.finish_near(nz.saturating_sub(2));
     // Only the store, the table and the near cubes outlive pass 1: the windows
     // are freed before the final pass allocates its own.
     // (A `let Pass1 { .., .. } = pass` would keep the other fields alive to the
     // end of the function: the block drops them here.)
     let (store, table, near, mut report, pool) = {
         let p = pass;
-        (p.store, p.table, p.near, p.report, p.pool)
+        let mut report = p.report;
+        report.mesh = p.records.mesh;
+        (
+            p.records.store,
+            p.records.table,
+            p.records.near,
+            report,
+            p.pool,
+        )
     };
     report.timings_s.read = read;
     report.peak_rss_after.pass1 = crate::sysinfo::peak_rss_bytes();
@@ -787,20 +865,15 @@ struct Pass1<'a> {
     /// The worker pool of gradients, positions and the final pass (None with
     /// one thread).
     pool: Option<std::sync::Arc<rayon::ThreadPool>>,
-    store: ChunkStore,
-    table: SharpVertexTable,
-    next_id: u64,
-    prev: SlabCubes,
-    cur: SlabCubes,
-    /// Candidate cells dilated by one cube, per slab (ring of 3).
-    near_sets: [(usize, HashSet<u32>); 3],
-    near: Vec<NearCube>,
+    /// Records of the positioned slabs (chunk store, sharp-vertex table).
+    records: Records,
+    /// The positioned slab whose records are not written yet, with its DMC
+    /// and positions.
+    pending: Option<usize>,
+    done_dmc: SlabDmc,
+    done_results: Vec<Vec<CubeVertex>>,
     report: ExtractReport,
-    vertices: Vec<VertexRecord>,
-    quads: Vec<QuadRecord>,
     results: Vec<Vec<CubeVertex>>,
-    /// Bytes the sharp-vertex table and the near-cube list may take.
-    table_budget: u64,
 }
 
 impl<'a> Pass1<'a> {
@@ -839,7 +912,7 @@ impl<'a> Pass1<'a> {
         };
         let positioner = Positioner::new(grid, params.iso, params.position)?;
         // Work units per slab: a few per thread so uneven rows balance.
-        let chunks = if threads > 1 { 4 * threads } else { 1 };
+        let chunks = if threads > 1 { 32 * threads } else { 1 };
         let maps = (reach.hi - reach.lo + 2) as usize;
         let plane = || BitPlane::new(grid.dims[0], grid.dims[1]);
         Ok(Pass1 {
@@ -869,18 +942,27 @@ impl<'a> Pass1<'a> {
             positioners: vec![positioner; chunks],
             mc: Vec::new(),
             pool,
-            store: ChunkStore::create(params.temp_dir.as_deref())?,
-            table: SharpVertexTable::new(),
-            next_id: 0,
-            prev: SlabCubes::default(),
-            cur: SlabCubes::default(),
-            near_sets: Default::default(),
-            near: Vec::new(),
+            records: Records {
+                grid,
+                dc: params.method == Method::Dc,
+                candidates: params.merge && params.method == Method::Mergesharp,
+                store: ChunkStore::create(params.temp_dir.as_deref())?,
+                table: SharpVertexTable::new(),
+                next_id: 0,
+                prev: SlabCubes::default(),
+                cur: SlabCubes::default(),
+                near_sets: Default::default(),
+                near: Vec::new(),
+                mesh: MeshCounts::default(),
+                vertices: Vec::new(),
+                quads: Vec::new(),
+                table_budget: u64::MAX,
+            },
+            pending: None,
+            done_dmc: SlabDmc::default(),
+            done_results: vec![Vec::new(); chunks],
             report: ExtractReport::default(),
-            vertices: Vec::new(),
-            quads: Vec::new(),
             results: vec![Vec::new(); chunks],
-            table_budget: u64::MAX,
         })
     }
 
@@ -1004,7 +1086,10 @@ impl<'a> Pass1<'a> {
         Ok(())
     }
 
-    /// Cube slab c: DMC, positions, vertex ids, quads, sharp candidates.
+    /// Cube slab c: DMC and positions; its vertex ids, quads and sharp
+    /// candidates are written while slab c + 1 is positioned
+    /// ([`Pass1::position_cubes`]), or by [`Pass1::flush_records`] after the
+    /// last slab.
     fn slab(&mut self, c: usize) -> Result<()> {
         let t0 = Instant::now();
         if self.next_ready && self.next_dmc.z == c {
@@ -1019,83 +1104,19 @@ impl<'a> Pass1<'a> {
             return Ok(());
         }
         self.position_cubes(c)?;
-        let nx = self.grid.dims[0];
-        // Vertex ids and records.
-        std::mem::swap(&mut self.prev, &mut self.cur);
-        self.cur.z = c;
-        self.cur.cubes.clear();
-        self.vertices.clear();
-        let dc = self.params.method == Method::Dc;
-        let candidates = self.params.merge && self.params.method == Method::Mergesharp;
-        let mut near_cells = Vec::new();
-        let mut results = self.results.iter().flat_map(|r| r.iter());
-        for cube in &self.dmc.cubes {
-            let cell = cube.cube[0] + (nx as u32) * cube.cube[1];
-            let first = self.next_id;
-            let nverts = if dc { 1 } else { cube.patches };
-            self.cur.cubes.push((cell, first, nverts));
-            let mut head = None;
-            for _ in 0..nverts {
-                let v = results.next().ok_or_else(|| {
-                    Error::Other("internal: fewer positions than vertices".into())
-                })?;
-                head.get_or_insert(*v);
-                let class = if nverts == 1 { v.class.sharp_flag() } else { 0 };
-                self.vertices.push(VertexRecord {
-                    pos: [
-                        v.position[0] as f32,
-                        v.position[1] as f32,
-                        v.position[2] as f32,
-                    ],
-                    class,
-                });
-                if v.fell_back() {
-                    self.report.mesh.fallbacks += 1;
-                }
-            }
-            if let Some(v) = head.filter(|v| candidates && nverts == 1 && v.is_candidate()) {
-                let u = self.grid.to_unit(v.position);
-                self.table.push(SharpCandidate {
-                    vertex: first,
-                    cube: cube.cube,
-                    corner: v.rank >= 3,
-                    linf: v.linf_dist as f32,
-                    unit_pos: [u[0] as f32, u[1] as f32, u[2] as f32],
-                });
-                near_cells.push(cell);
-            }
-            self.next_id += nverts as u64;
+        std::mem::swap(&mut self.dmc, &mut self.done_dmc);
+        std::mem::swap(&mut self.results, &mut self.done_results);
+        self.pending = Some(c);
+        self.report.timings_s.positions += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Writes the records of the last positioned slab, if not written yet.
+    fn flush_records(&mut self) -> Result<()> {
+        let t0 = Instant::now();
+        if let Some(c) = self.pending.take() {
+            self.records.write(c, &self.done_dmc, &self.done_results)?;
         }
-        self.report.mesh.active_cubes += self.dmc.cubes.len() as u64;
-        // Quads: patch refs → vertex ids (slabs c−1 and c).
-        self.quads.clear();
-        for q in &self.dmc.quads {
-            let mut v = [0u64; 4];
-            for (k, p) in q.iter().enumerate() {
-                let cell = p.cube[0] + (nx as u32) * p.cube[1];
-                let slab = if p.cube[2] as usize == c {
-                    &self.cur
-                } else {
-                    &self.prev
-                };
-                let (first, n) = slab
-                    .first_id(cell)
-                    .filter(|_| slab.z == p.cube[2] as usize)
-                    .ok_or_else(|| {
-                        Error::Other(format!(
-                            "internal: quad refers to inactive cube {:?}",
-                            p.cube
-                        ))
-                    })?;
-                v[k] = first + if n == 1 { 0 } else { p.patch as u64 };
-            }
-            self.quads.push(QuadRecord { v });
-        }
-        self.report.mesh.dmc_vertices += self.vertices.len() as u64;
-        self.report.mesh.quads += self.quads.len() as u64;
-        self.store.write_slab(c, &self.vertices, &self.quads)?;
-        self.update_near(c, &near_cells);
-        self.check_table_budget(c)?;
         self.report.timings_s.positions += t0.elapsed().as_secs_f64();
         Ok(())
     }
@@ -1119,8 +1140,8 @@ impl<'a> Pass1<'a> {
             self.mc[lo].fill(u64::MAX);
             self.mc[lo + 1].fill(u64::MAX);
         }
-        self.vertices.clear();
-        self.quads.clear();
+        self.records.vertices.clear();
+        self.records.quads.clear();
         let iso = self.params.iso;
         for cube in &self.dmc.cubes {
             let patches = cube.case.patches();
@@ -1161,9 +1182,9 @@ impl<'a> Pass1<'a> {
                         let mut idx = [v[0] as f64, v[1] as f64, v[2] as f64];
                         idx[axis] += t;
                         let pw = self.grid.world(idx);
-                        self.mc[map][cell] = self.next_id;
-                        self.next_id += 1;
-                        self.vertices.push(VertexRecord {
+                        self.mc[map][cell] = self.records.next_id;
+                        self.records.next_id += 1;
+                        self.records.vertices.push(VertexRecord {
                             pos: [pw[0] as f32, pw[1] as f32, pw[2] as f32],
                             class: 0,
                         });
@@ -1171,34 +1192,39 @@ impl<'a> Pass1<'a> {
                     ids[k] = self.mc[map][cell];
                 }
                 for k in 1..lp.len() - 1 {
-                    self.quads.push(QuadRecord {
+                    self.records.quads.push(QuadRecord {
                         v: [ids[0], ids[k], ids[k + 1], ids[k + 1]],
                     });
                 }
             }
         }
-        self.report.mesh.active_cubes += self.dmc.cubes.len() as u64;
-        self.report.mesh.dmc_vertices += self.vertices.len() as u64;
-        self.report.mesh.quads += self.quads.len() as u64;
-        self.store.write_slab(c, &self.vertices, &self.quads)
+        self.records.mesh.active_cubes += self.dmc.cubes.len() as u64;
+        self.records.mesh.dmc_vertices += self.records.vertices.len() as u64;
+        self.records.mesh.quads += self.records.quads.len() as u64;
+        self.records
+            .store
+            .write_slab(c, &self.records.vertices, &self.records.quads)
     }
 
     /// Positions every active cube of the slab, split across threads by
     /// contiguous runs of cubes (deterministic: each cube's result depends only
     /// on the data). Meanwhile, on the same pool, DMC runs on slab c + 1 if its
-    /// slices are loaded (DMC only reads scalars), so the extraction is not a
-    /// serial step between two parallel ones.
+    /// slices are loaded (DMC only reads scalars), and the records of the slab
+    /// positioned before (c − 1) are written, so neither is a serial step
+    /// between two parallel ones. Errors come in the order the serial steps
+    /// would meet them: slab c − 1's records first.
     fn position_cubes(&mut self, c: usize) -> Result<()> {
         let nz = self.nz();
         let ahead = c + 2 < nz && self.loaded > (c + 3).min(nz - 1);
-        let samples = WindowSamples {
-            dims: self.grid.dims,
-            scalars: &self.scalars,
-            gradients: &self.grads,
-            above: &self.above,
-            usable: &self.usable,
-            iso: self.params.iso,
-        };
+        let samples = WindowSamples::new(
+            self.grid.dims,
+            &self.scalars,
+            &self.grads,
+            &self.above,
+            &self.usable,
+            self.params.iso,
+        )
+        .resolve(c as i64 + self.reach.lo);
         let dc = self.params.method == Method::Dc;
         let cubes = &self.dmc.cubes;
         let (results, positioners) = (&mut self.results, &mut self.positioners);
@@ -1209,21 +1235,144 @@ impl<'a> Pass1<'a> {
             }
             Ok(())
         };
-        let (placed, extracted) = match self.pool.as_ref() {
+        let (records, pending) = (&mut self.records, self.pending.take());
+        let (done_dmc, done_results) = (&self.done_dmc, &self.done_results);
+        let mut write_pending = || -> Result<()> {
+            match pending {
+                Some(p) => records.write(p, done_dmc, done_results),
+                None => Ok(()),
+            }
+        };
+        let (placed, (extracted, written)) = match self.pool.as_ref() {
             Some(pool) if cubes.len() >= 64 => pool.install(|| {
                 rayon::join(
                     || position_chunks(cubes, &samples, results, positioners, dc, true),
-                    extract_next,
+                    || rayon::join(extract_next, write_pending),
                 )
             }),
-            _ => (
-                position_chunks(cubes, &samples, results, positioners, dc, false),
-                extract_next(),
-            ),
+            _ => {
+                let written = write_pending();
+                (
+                    position_chunks(cubes, &samples, results, positioners, dc, false),
+                    (extract_next(), written),
+                )
+            }
         };
+        written?;
         placed?;
         extracted?;
         self.next_ready = ahead;
+        Ok(())
+    }
+}
+
+/// Pass-1 output of the positioned slabs, written slab by slab in z order:
+/// vertex ids, vertex and quad records (to the chunk store), the sharp-vertex
+/// table and the cubes near its candidates. Its own struct so that slab c − 1's
+/// records are written on the pool while slab c's cubes are positioned.
+struct Records {
+    grid: Grid,
+    /// Dual contouring: one vertex per cube whatever its patches.
+    dc: bool,
+    /// Sharp candidates go to the table (MERGESHARP with merging).
+    candidates: bool,
+    store: ChunkStore,
+    table: SharpVertexTable,
+    next_id: u64,
+    prev: SlabCubes,
+    cur: SlabCubes,
+    /// Candidate cells dilated by one cube, per slab (ring of 3).
+    near_sets: [(usize, HashSet<u32>); 3],
+    near: Vec<NearCube>,
+    /// The report's mesh counts of pass 1.
+    mesh: MeshCounts,
+    vertices: Vec<VertexRecord>,
+    quads: Vec<QuadRecord>,
+    /// Bytes the sharp-vertex table and the near-cube list may take.
+    table_budget: u64,
+}
+
+impl Records {
+    /// Slab c's records from its DMC cubes and quads and its cubes' positions
+    /// (`results`, in cube order across the entries).
+    fn write(&mut self, c: usize, dmc: &SlabDmc, results: &[Vec<CubeVertex>]) -> Result<()> {
+        let nx = self.grid.dims[0];
+        // Vertex ids and records.
+        std::mem::swap(&mut self.prev, &mut self.cur);
+        self.cur.z = c;
+        self.cur.cubes.clear();
+        self.vertices.clear();
+        let dc = self.dc;
+        let candidates = self.candidates;
+        let mut near_cells = Vec::new();
+        let mut results = results.iter().flat_map(|r| r.iter());
+        for cube in &dmc.cubes {
+            let cell = cube.cube[0] + (nx as u32) * cube.cube[1];
+            let first = self.next_id;
+            let nverts = if dc { 1 } else { cube.patches };
+            self.cur.cubes.push((cell, first, nverts));
+            let mut head = None;
+            for _ in 0..nverts {
+                let v = results.next().ok_or_else(|| {
+                    Error::Other("internal: fewer positions than vertices".into())
+                })?;
+                head.get_or_insert(*v);
+                let class = if nverts == 1 { v.class.sharp_flag() } else { 0 };
+                self.vertices.push(VertexRecord {
+                    pos: [
+                        v.position[0] as f32,
+                        v.position[1] as f32,
+                        v.position[2] as f32,
+                    ],
+                    class,
+                });
+                if v.fell_back() {
+                    self.mesh.fallbacks += 1;
+                }
+            }
+            if let Some(v) = head.filter(|v| candidates && nverts == 1 && v.is_candidate()) {
+                let u = self.grid.to_unit(v.position);
+                self.table.push(SharpCandidate {
+                    vertex: first,
+                    cube: cube.cube,
+                    corner: v.rank >= 3,
+                    linf: v.linf_dist as f32,
+                    unit_pos: [u[0] as f32, u[1] as f32, u[2] as f32],
+                });
+                near_cells.push(cell);
+            }
+            self.next_id += nverts as u64;
+        }
+        self.mesh.active_cubes += dmc.cubes.len() as u64;
+        // Quads: patch refs → vertex ids (slabs c−1 and c).
+        self.quads.clear();
+        for q in &dmc.quads {
+            let mut v = [0u64; 4];
+            for (k, p) in q.iter().enumerate() {
+                let cell = p.cube[0] + (nx as u32) * p.cube[1];
+                let slab = if p.cube[2] as usize == c {
+                    &self.cur
+                } else {
+                    &self.prev
+                };
+                let (first, n) = slab
+                    .first_id(cell)
+                    .filter(|_| slab.z == p.cube[2] as usize)
+                    .ok_or_else(|| {
+                        Error::Other(format!(
+                            "internal: quad refers to inactive cube {:?}",
+                            p.cube
+                        ))
+                    })?;
+                v[k] = first + if n == 1 { 0 } else { p.patch as u64 };
+            }
+            self.quads.push(QuadRecord { v });
+        }
+        self.mesh.dmc_vertices += self.vertices.len() as u64;
+        self.mesh.quads += self.quads.len() as u64;
+        self.store.write_slab(c, &self.vertices, &self.quads)?;
+        self.update_near(c, &near_cells);
+        self.check_table_budget(c)?;
         Ok(())
     }
 

@@ -577,7 +577,7 @@ where
     let Some(pool) = pool.filter(|_| row_len > 0 && ny > 1) else {
         return vec![f(0, data, data_b)];
     };
-    let rows_per = ny.div_ceil(4 * pool.current_num_threads()).max(1);
+    let rows_per = ny.div_ceil(32 * pool.current_num_threads()).max(1);
     let chunks = data.par_chunks_mut(rows_per * row_len).enumerate();
     pool.install(|| match data_b {
         Some(b) if row_len_b > 0 => chunks
