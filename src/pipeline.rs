@@ -296,17 +296,23 @@ struct ReadSlice {
     nan: u64,
     min: f32,
     max: f32,
+    /// `data ≥ iso` as a bit plane, when the reader was asked to classify.
+    above: Option<BitPlane>,
 }
 
 /// Runs `f` with a reader thread streaming `src`'s slices through a bounded
-/// channel; `f` receives them in order. Returns `f`'s result and the read time.
+/// channel; `f` receives them in order. With `classify` = `Some(iso)` the
+/// reader also classifies each slice against the isovalue
+/// ([`BitPlane::set_above`]) off the consumer's thread. Returns `f`'s result
+/// and the read time.
 fn with_reader<T>(
     src: &mut dyn SliceSource,
+    classify: Option<f32>,
     f: impl FnOnce(&mut dyn FnMut() -> Result<ReadSlice>, &dyn Fn(Vec<f32>)) -> Result<T>,
 ) -> Result<(T, f64)> {
     let info = src.info().clone();
     let n = info.grid.slice_len() * info.components;
-    let nz = info.grid.dims[2];
+    let [nx, ny, nz] = info.grid.dims;
     let (full_tx, full_rx) = crossbeam_channel::bounded::<Result<ReadSlice>>(READER_FULL);
     let (empty_tx, empty_rx) = crossbeam_channel::bounded::<Vec<f32>>(READER_SPARE);
     std::thread::scope(|scope| {
@@ -327,11 +333,17 @@ fn with_reader<T>(
                             nan += 1;
                         }
                     }
+                    let above = classify.map(|iso| {
+                        let mut plane = BitPlane::new(nx, ny);
+                        plane.set_above(&buf, iso);
+                        plane
+                    });
                     ReadSlice {
                         data: buf,
                         nan,
                         min,
                         max,
+                        above,
                     }
                 });
                 let failed = msg.is_err();
@@ -378,7 +390,7 @@ pub fn compute_gradients(
     let mut t_grad = Duration::ZERO;
     let bar = Progress::new(progress, "gradients", nz as u64, "slices");
     let reach = params.reach();
-    let ((), read) = with_reader(src, |next, give_back| {
+    let ((), read) = with_reader(src, None, |next, give_back| {
         let mut g = 0usize;
         for t in 0..nz {
             let s = next()?;
@@ -702,7 +714,7 @@ pub fn extract(
     pass.report.window_bytes = plan.windows_bytes;
     let nz = grid.dims[2];
     let bar = Progress::new(params.progress, "pass 1", nz as u64, "slices");
-    let ((), read) = with_reader(src, |next, give_back| {
+    let ((), read) = with_reader(src, Some(params.iso), |next, give_back| {
         for t in 0..nz {
             let s = next()?;
             pass.report.nan_voxels += s.nan;
@@ -711,8 +723,7 @@ pub fn extract(
                 pass.report.data_min = Some(pass.report.data_min.map_or(lo, |m| m.min(lo)));
                 pass.report.data_max = Some(pass.report.data_max.map_or(hi, |m| m.max(hi)));
             }
-            pass.push_scalars(&s.data)?;
-            give_back(s.data);
+            give_back(pass.push_scalars(s.data, s.above));
             pass.advance(t + 1 == nz)?;
             bar.inc(1);
         }
@@ -970,19 +981,23 @@ impl<'a> Pass1<'a> {
         self.grid.dims[2]
     }
 
-    /// Adds the next scalar slice and the reach map of the slab it completes.
-    fn push_scalars(&mut self, data: &[f32]) -> Result<()> {
+    /// Adds the next scalar slice (`above`: its classification, if the reader
+    /// made it) and the reach map of the slab it completes; returns the
+    /// window's evicted buffer for the reader to fill next.
+    fn push_scalars(&mut self, data: Vec<f32>, above: Option<BitPlane>) -> Vec<f32> {
         let z = self.loaded;
-        self.scalars.push(data);
-        self.loaded += 1;
-        let iso = self.params.iso;
         let slot = z % self.above.len();
         self.above[slot].0 = z;
-        self.above[slot].1.set_above(data, iso);
+        match above.filter(|p| p.dims() == self.above[slot].1.dims()) {
+            Some(plane) => self.above[slot].1 = plane,
+            None => self.above[slot].1.set_above(&data, self.params.iso),
+        }
+        let old = self.scalars.push_owned(data);
+        self.loaded += 1;
         if z >= 1 {
             self.compute_reach_map(z - 1);
         }
-        Ok(())
+        old
     }
 
     /// Marks the vertices of a slice that the extended neighbourhoods of slab

@@ -30,7 +30,9 @@ pub struct SliceWindow<T> {
     first: usize,
     /// Number of slices held.
     count: usize,
-    data: Vec<T>,
+    /// One buffer per ring slot (slot = z mod capacity), so that a slice can
+    /// be handed in and the evicted buffer handed back without a copy.
+    slots: Vec<Vec<T>>,
 }
 
 impl<T: Copy + Default> SliceWindow<T> {
@@ -44,7 +46,9 @@ impl<T: Copy + Default> SliceWindow<T> {
             nz,
             first: 0,
             count: 0,
-            data: vec![T::default(); slice_len * capacity],
+            slots: (0..capacity)
+                .map(|_| vec![T::default(); slice_len])
+                .collect(),
         }
     }
 
@@ -83,15 +87,31 @@ impl<T: Copy + Default> SliceWindow<T> {
     pub fn push_with(&mut self, fill: impl FnOnce(&mut [T]) -> Result<()>) -> Result<()> {
         assert!(!self.is_complete(), "pushed past the last slice");
         let z = self.next_z();
-        let slot = z % self.capacity;
-        let buf = &mut self.data[slot * self.slice_len..(slot + 1) * self.slice_len];
-        fill(buf)?;
+        fill(&mut self.slots[z % self.capacity])?;
+        self.advance();
+        Ok(())
+    }
+
+    /// Counts slice `next_z()` as added, evicting the oldest if full.
+    fn advance(&mut self) {
         if self.count == self.capacity {
             self.first += 1;
         } else {
             self.count += 1;
         }
-        Ok(())
+    }
+
+    /// Adds `slice` (`slice_len` samples) as slice `next_z()` without copying
+    /// it, and returns the buffer of the slot it took (the evicted slice, or a
+    /// fresh one), for the producer to fill next. Panics on a wrong length,
+    /// as [`SliceWindow::push`] does.
+    pub fn push_owned(&mut self, slice: Vec<T>) -> Vec<T> {
+        assert!(!self.is_complete(), "pushed past the last slice");
+        assert_eq!(slice.len(), self.slice_len, "slice of the wrong length");
+        let slot = self.next_z() % self.capacity;
+        let old = std::mem::replace(&mut self.slots[slot], slice);
+        self.advance();
+        old
     }
 
     /// Adds a copy of `slice` as slice `next_z()`.
@@ -116,8 +136,7 @@ impl<T: Copy + Default> SliceWindow<T> {
             "slice {z} is not in the window {:?}",
             self.range()
         );
-        let slot = z % self.capacity;
-        Some(&self.data[slot * self.slice_len..(slot + 1) * self.slice_len])
+        Some(&self.slots[z % self.capacity])
     }
 
     /// Slice z with z clamped into the grid: the first slice stands for every
@@ -152,6 +171,20 @@ mod tests {
         assert_eq!(w.get(3), Some(&[3u32, 103][..]));
         assert_eq!(w.get(-1), None);
         assert_eq!(w.get(10), None);
+    }
+
+    #[test]
+    fn owned_pushes_hand_back_the_evicted_buffer() {
+        let mut w = SliceWindow::<u32>::new(2, 2, 10);
+        for z in 0..5u32 {
+            let old = w.push_owned(vec![z, z + 100]);
+            assert_eq!(old.len(), 2);
+            if z >= 2 {
+                assert_eq!(old, vec![z - 2, z + 98]);
+            }
+        }
+        assert_eq!(w.range(), 3..5);
+        assert_eq!(w.get(4), Some(&[4u32, 104][..]));
     }
 
     #[test]
