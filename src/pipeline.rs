@@ -478,6 +478,9 @@ impl Reach {
 /// (8 for the default 8×8×8 neighbourhood), with room for larger subgrids.
 const RESOLVED_SLICES: usize = crate::sharp::MAX_MERGE_SUBGRID;
 
+/// One z-slice of both windows: its scalars and its gradients.
+type SlicePair<'a> = (&'a [f32], &'a [[f32; 3]]);
+
 /// GridSamples over the pipeline's windows.
 ///
 /// A slab's cubes read only the slices of their subgrid, z = c+lo ..= c+hi:
@@ -498,7 +501,7 @@ struct WindowSamples<'a> {
     /// z of `resolved[0]`.
     z0: i64,
     /// Slices z0 + k (on the grid and held by both windows), else `None`.
-    resolved: [Option<(&'a [f32], &'a [[f32; 3]])>; RESOLVED_SLICES],
+    resolved: [Option<SlicePair<'a>>; RESOLVED_SLICES],
 }
 
 impl<'a> WindowSamples<'a> {
@@ -542,7 +545,7 @@ impl<'a> WindowSamples<'a> {
 
     /// The resolved slices holding z, if z was resolved.
     #[inline]
-    fn slices(&self, z: isize) -> Option<(&'a [f32], &'a [[f32; 3]])> {
+    fn slices(&self, z: isize) -> Option<SlicePair<'a>> {
         let k = (z as i64).wrapping_sub(self.z0);
         if (0..RESOLVED_SLICES as i64).contains(&k) {
             self.resolved[k as usize]
