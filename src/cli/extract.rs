@@ -4,8 +4,8 @@ use super::{GradArgs, InputArgs, ProgressArgs, SharpEdgeArgs};
 use clap::{Args, ValueEnum};
 use crease::grad::GradientMode;
 use crease::mesh::sharp_edges::{
-    check_edges_path, compare_with_truth, write_edges, SharpEdgeFinder, SharpEdgeParams,
-    SharpGraph, TeeSink, TruthComparison,
+    check_edges_path, compare_with_truth, write_edges, BackgroundFinder, SharpEdgeFinder,
+    SharpEdgeParams, SharpGraph, TeeSink, TruthComparison,
 };
 use crease::mesh::MeshSink;
 use crease::mesh::{create_writer_with, WriterOptions};
@@ -146,12 +146,14 @@ pub fn run(args: ExtractArgs) -> Result<()> {
     };
     let mut sink = create_writer_with(&args.output, &writer_options)?;
     let windows = crease::pipeline::memory_plan(&info.grid, &params).windows_bytes;
+    // FINDSHARP runs on its own thread while the final pass writes the mesh.
     let mut finder = edge_params
         .map(|p| {
             SharpEdgeFinder::new(SharpEdgeParams {
                 memory_budget: edge_budget(p.memory_budget, params.memory_limit, windows),
                 ..p
             })
+            .and_then(BackgroundFinder::spawn)
         })
         .transpose()?;
     let mut tee;
@@ -170,7 +172,7 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         &params,
         out,
     )?;
-    let graph = finder.as_mut().and_then(SharpEdgeFinder::take_graph);
+    let graph = finder.as_mut().and_then(BackgroundFinder::take_graph);
     if let (Some(path), Some(g)) = (&args.edges, &graph) {
         write_edges(path, g)?;
     }

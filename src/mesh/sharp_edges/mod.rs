@@ -437,15 +437,16 @@ pub fn find_sharp_edges_in_ply<R: BufRead>(
     f.finish_graph()
 }
 
-/// Passes a mesh to two sinks: the real writer, and FINDSHARP.
+/// Passes a mesh to two sinks: the real writer, and FINDSHARP (directly, or a
+/// [`BackgroundFinder`]).
 pub struct TeeSink<'a> {
     mesh: &'a mut dyn MeshSink,
-    edges: &'a mut SharpEdgeFinder,
+    edges: &'a mut dyn MeshSink,
 }
 
 impl<'a> TeeSink<'a> {
     /// Tees into `mesh` (committed first on finish) and `edges`.
-    pub fn new(mesh: &'a mut dyn MeshSink, edges: &'a mut SharpEdgeFinder) -> Self {
+    pub fn new(mesh: &'a mut dyn MeshSink, edges: &'a mut dyn MeshSink) -> Self {
         TeeSink { mesh, edges }
     }
 }
@@ -469,6 +470,137 @@ impl MeshSink for TeeSink<'_> {
     fn finish(&mut self) -> Result<()> {
         self.mesh.finish()?;
         self.edges.finish()
+    }
+}
+
+/// What the feeding thread sends to a [`BackgroundFinder`]'s thread.
+enum FinderBatch {
+    Begin(u64, u64),
+    Vertices(Vec<([f32; 3], u8)>),
+    Triangles(Vec<[u32; 3]>),
+    Finish,
+}
+
+/// Items per batch sent to the background thread (about 200 kB).
+const BATCH_ITEMS: usize = 16 << 10;
+/// Batches in flight: the channel is bounded, so memory is too.
+const BATCHES_IN_FLIGHT: usize = 4;
+
+/// A [`SharpEdgeFinder`] on a thread of its own, fed in batches through a
+/// bounded channel: FINDSHARP's normals and edge table then fill while the
+/// caller writes the mesh (in `crease extract` the final pass is otherwise one
+/// thread doing both). The same calls in the same order as the finder itself,
+/// so the graph is the same.
+pub struct BackgroundFinder {
+    tx: Option<crossbeam_channel::Sender<FinderBatch>>,
+    worker: Option<std::thread::JoinHandle<Result<SharpEdgeFinder>>>,
+    vertices: Vec<([f32; 3], u8)>,
+    triangles: Vec<[u32; 3]>,
+    done: Option<SharpEdgeFinder>,
+}
+
+impl BackgroundFinder {
+    /// Moves `finder` to a new thread.
+    pub fn spawn(mut finder: SharpEdgeFinder) -> Result<Self> {
+        let (tx, rx) = crossbeam_channel::bounded::<FinderBatch>(BATCHES_IN_FLIGHT);
+        let worker = std::thread::Builder::new()
+            .name("crease-findsharp".into())
+            .spawn(move || -> Result<SharpEdgeFinder> {
+                for batch in rx {
+                    match batch {
+                        FinderBatch::Begin(v, t) => finder.begin(v, t)?,
+                        FinderBatch::Vertices(vs) => {
+                            for (p, c) in vs {
+                                finder.vertex(p, c)?;
+                            }
+                        }
+                        FinderBatch::Triangles(ts) => {
+                            for t in ts {
+                                finder.triangle(t)?;
+                            }
+                        }
+                        FinderBatch::Finish => finder.finish()?,
+                    }
+                }
+                Ok(finder)
+            })
+            .map_err(|e| Error::Other(format!("cannot start the FINDSHARP thread: {e}")))?;
+        Ok(BackgroundFinder {
+            tx: Some(tx),
+            worker: Some(worker),
+            vertices: Vec::new(),
+            triangles: Vec::new(),
+            done: None,
+        })
+    }
+
+    /// The graph, once [`MeshSink::finish`] has succeeded.
+    pub fn take_graph(&mut self) -> Option<SharpGraph> {
+        self.done.as_mut().and_then(SharpEdgeFinder::take_graph)
+    }
+
+    /// Sends one batch; if the thread has stopped, its error.
+    fn send(&mut self, batch: FinderBatch) -> Result<()> {
+        let sent = self.tx.as_ref().map(|tx| tx.send(batch).is_ok());
+        if sent == Some(true) {
+            return Ok(());
+        }
+        // The thread ended early: it failed; report why.
+        self.join().map(|_| ())?;
+        Err(Error::Other("FINDSHARP thread stopped".into()))
+    }
+
+    fn flush(&mut self) -> Result<()> {
+        if !self.vertices.is_empty() {
+            let vs = std::mem::take(&mut self.vertices);
+            self.send(FinderBatch::Vertices(vs))?;
+        }
+        if !self.triangles.is_empty() {
+            let ts = std::mem::take(&mut self.triangles);
+            self.send(FinderBatch::Triangles(ts))?;
+        }
+        Ok(())
+    }
+
+    /// Closes the channel and waits for the thread.
+    fn join(&mut self) -> Result<SharpEdgeFinder> {
+        self.tx = None;
+        let worker = self.worker.take().ok_or_else(not_started)?;
+        worker
+            .join()
+            .map_err(|_| Error::Other("the FINDSHARP thread panicked".into()))?
+    }
+}
+
+impl MeshSink for BackgroundFinder {
+    fn begin(&mut self, n_vertices: u64, n_triangles: u64) -> Result<()> {
+        self.send(FinderBatch::Begin(n_vertices, n_triangles))
+    }
+
+    fn vertex(&mut self, pos: [f32; 3], class: u8) -> Result<()> {
+        self.vertices.push((pos, class));
+        if self.vertices.len() >= BATCH_ITEMS {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    fn triangle(&mut self, t: [u32; 3]) -> Result<()> {
+        if !self.vertices.is_empty() {
+            self.flush()?;
+        }
+        self.triangles.push(t);
+        if self.triangles.len() >= BATCH_ITEMS {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        self.flush()?;
+        self.send(FinderBatch::Finish)?;
+        self.done = Some(self.join()?);
+        Ok(())
     }
 }
 
@@ -793,5 +925,37 @@ mod tests {
         assert_eq!(g.edges, vec![[0, 1], [0, 2], [0, 3]]);
         assert_eq!(g.degrees().deg3, 1);
         assert_eq!(g.degrees().deg1, 3);
+    }
+    #[test]
+    fn the_background_finder_gives_the_same_graph_and_its_errors() {
+        let (verts, tris) = hinge(60.0);
+        let params = SharpEdgeParams {
+            selective: false,
+            ..SharpEdgeParams::default()
+        };
+        let direct = graph_of(&verts, &tris, params.clone());
+        let mut bg =
+            BackgroundFinder::spawn(SharpEdgeFinder::new(params.clone()).unwrap()).unwrap();
+        bg.begin(verts.len() as u64, tris.len() as u64).unwrap();
+        for &v in &verts {
+            bg.vertex(v, 1).unwrap();
+        }
+        for &t in &tris {
+            bg.triangle(t).unwrap();
+        }
+        bg.finish().unwrap();
+        assert_eq!(bg.take_graph(), Some(direct));
+        // A wrong count fails on the thread; the error comes back from finish.
+        let mut bg = BackgroundFinder::spawn(SharpEdgeFinder::new(params).unwrap()).unwrap();
+        bg.begin(5, 2).unwrap();
+        for &v in &verts {
+            bg.vertex(v, 1).unwrap();
+        }
+        let err = tris
+            .iter()
+            .try_for_each(|&t| bg.triangle(t))
+            .and_then(|_| bg.finish());
+        assert!(err.is_err());
+        assert_eq!(bg.take_graph(), None);
     }
 }
