@@ -127,18 +127,25 @@ impl CapFlips {
         self.flipped.retain(|e| e.0 != z);
     }
 
-    /// The flips whose earlier triangle lies in slab `z`, about to be written.
-    /// `pending` holds slabs z ..= z + reach (z first), `written` the slabs
-    /// before z that triangles sharing a vertex with slab z's may lie in.
-    pub fn decide<'a, P, W>(&mut self, z: usize, pending: P, written: W) -> Vec<Flip>
+    /// The flips whose earlier triangle lies in slabs `zs`, about to be
+    /// written. `pending` holds slabs from `zs.start()` to at least
+    /// `zs.end()` + reach, `written` the slabs before them that triangles
+    /// sharing a vertex with theirs may lie in. Decided in (slab, cap) order.
+    pub fn decide<'a, P, W>(
+        &mut self,
+        zs: std::ops::RangeInclusive<usize>,
+        pending: P,
+        written: W,
+    ) -> Vec<Flip>
     where
         P: Iterator<Item = &'a dyn CapSlab> + Clone,
         W: Iterator<Item = &'a dyn CapSlab> + Clone,
     {
+        let slabs: Vec<&dyn CapSlab> = pending.clone().collect();
         let mut proposals = Vec::new();
-        for part in pending.clone() {
+        for part in &slabs {
             for cap in part.caps() {
-                if let Some(f) = self.propose(part, cap, z, pending.clone()) {
+                if let Some(f) = self.propose(*part, cap, &zs, &slabs) {
                     proposals.push(f);
                 }
             }
@@ -170,11 +177,14 @@ impl CapFlips {
     }
 
     /// The flip of `cap` (in `part`) if its partner is known, unflipped, runs
-    /// the long edge the other way, and the pair's earlier slab is `z`.
-    fn propose<'a, P>(&self, part: &dyn CapSlab, cap: &Cap, z: usize, pending: P) -> Option<Flip>
-    where
-        P: Iterator<Item = &'a dyn CapSlab>,
-    {
+    /// the long edge the other way, and the pair's earlier slab is in `zs`.
+    fn propose(
+        &self,
+        part: &dyn CapSlab,
+        cap: &Cap,
+        zs: &std::ops::RangeInclusive<usize>,
+        slabs: &[&dyn CapSlab],
+    ) -> Option<Flip> {
         let me = (part.z(), cap.tri);
         if self.flipped.contains(&me) {
             return None;
@@ -191,10 +201,9 @@ impl CapFlips {
         let [partner] = others[..] else {
             return None;
         };
-        if me.0.min(partner.0) != z || self.flipped.contains(&partner) {
+        if !zs.contains(&me.0.min(partner.0)) || self.flipped.contains(&partner) {
             return None;
         }
-        let slabs: Vec<&dyn CapSlab> = pending.collect();
         let p = slabs.iter().find(|s| s.z() == partner.0)?;
         let pt = (partner.1 < p.len()).then(|| p.triangle(partner.1))?;
         // The partner must run b → a; x is its third vertex.

@@ -393,23 +393,22 @@ fn triangulate_all(
             caps.add(&part);
             pending.push_back(part);
         }
-        while pending
-            .front()
-            .is_some_and(|p| p.z + PAIR_REACH < z1 || z1 == n)
-        {
-            let Some(z) = pending.front().map(|p| p.z) else {
-                break;
-            };
-            while written.front().is_some_and(|w| w.z + PAIR_REACH < z) {
-                if let Some(w) = written.pop_front() {
-                    same.remove(&w);
-                    caps.remove(&w);
-                }
-            }
-            flip_caps(z, &mut caps, &mut pending, &written, &mut same);
+        // The slabs written now: those whose window is complete.
+        let ready = pending
+            .iter()
+            .take_while(|p| p.z + PAIR_REACH < z1 || z1 == n)
+            .count();
+        if ready == 0 {
+            continue;
+        }
+        let zs = pending[0].z..=pending[ready - 1].z;
+        forget_before(*zs.start(), &mut written, &mut same, &mut caps);
+        flip_caps(zs, &mut caps, &mut pending, &written, &mut same);
+        for _ in 0..ready {
             let Some(part) = pending.pop_front() else {
                 break;
             };
+            forget_before(part.z, &mut written, &mut same, &mut caps);
             write_slab_triangles(&part, &mut same, spool, stats)?;
             written.push_back(part);
         }
@@ -418,10 +417,26 @@ fn triangulate_all(
     Ok(sorted_marks(std::mem::take(&mut caps.marks)))
 }
 
-/// Decides and applies the cap flips whose earlier triangle lies in slab `z`
-/// (the front of `pending`), before it is written.
-fn flip_caps(
+/// Drops the written slabs that no triangle of slab `z` or later can share a
+/// vertex with.
+fn forget_before(
     z: usize,
+    written: &mut VecDeque<SlabTriangles>,
+    same: &mut SameVertexTriangles,
+    caps: &mut CapFlips,
+) {
+    while written.front().is_some_and(|w| w.z + PAIR_REACH < z) {
+        if let Some(w) = written.pop_front() {
+            same.remove(&w);
+            caps.remove(&w);
+        }
+    }
+}
+
+/// Decides and applies the cap flips whose earlier triangle lies in slabs
+/// `zs` (the front of `pending`), before they are written.
+fn flip_caps(
+    zs: std::ops::RangeInclusive<usize>,
     caps: &mut CapFlips,
     pending: &mut VecDeque<SlabTriangles>,
     written: &VecDeque<SlabTriangles>,
@@ -430,7 +445,7 @@ fn flip_caps(
     fn as_dyn(p: &SlabTriangles) -> &dyn CapSlab {
         p
     }
-    let flips = caps.decide(z, pending.iter().map(as_dyn), written.iter().map(as_dyn));
+    let flips = caps.decide(zs, pending.iter().map(as_dyn), written.iter().map(as_dyn));
     for f in flips {
         let (Some(ci), Some(pi)) = (
             pending.iter().position(|p| p.z == f.cap.0),
