@@ -240,6 +240,9 @@ pub struct MeshCounts {
     pub fold_removed: u64,
     /// Caps (sliver triangles along a sharp edge) flipped with their neighbour.
     pub cap_flips: u64,
+    /// Pockets (three triangles fanned around a merged vertex beside its own
+    /// fan) replaced by their base triangle.
+    pub pockets_closed: u64,
     /// Active cubes (cubes with a bipolar edge).
     pub active_cubes: u64,
     /// DMC vertices before merging.
@@ -786,6 +789,7 @@ pub fn extract(
     report.mesh.duplicate_removed = fin.duplicate_removed;
     report.mesh.fold_removed = fin.fold_removed;
     report.mesh.cap_flips = fin.cap_flips;
+    report.mesh.pockets_closed = fin.pockets_closed;
     report.mesh.sharp_edge_vertices = counting.edge;
     report.mesh.sharp_corner_vertices = counting.corner;
     report.timings_s.merge_write = t_fin.elapsed().as_secs_f64();

@@ -188,6 +188,7 @@ fn cube_roundtrips_through_ply() {
             duplicate_removed: 0,
             fold_removed: 0,
             cap_flips: 0,
+            pockets_closed: 0,
         }
     );
     let (vs, ts) = read_ply(&path).unwrap();
@@ -379,6 +380,52 @@ fn a_cap_along_a_sharp_edge_is_flipped_and_its_apex_becomes_sharp() {
     let (back, ts) = read_ply(&path).unwrap();
     assert_eq!(ts, vec![[0, 1, 2], [1, 0, 3]]);
     assert_eq!(back[2].sharp, 0);
+}
+
+/// A pocket — three triangles fanned around a merge target beside its own fan
+/// — is replaced by the triangle it stands on; the vertex keeps its fan.
+#[test]
+fn a_pocket_beside_a_merged_vertex_is_closed_by_its_base() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut s = ChunkStore::create(Some(tmp.path())).unwrap();
+    let v = |x: f32, y: f32, z: f32| VertexRecord {
+        pos: [x, y, z],
+        class: 0,
+    };
+    // 0 = the merged vertex; 1..=4 its fan (a square around it); 5, 6, 7 a
+    // tent's rim above it; 8 merges into 0.
+    let verts = [
+        v(0., 0., 0.),
+        v(1., 0., 0.),
+        v(0., 1., 0.),
+        v(-1., 0., 0.),
+        v(0., -1., 0.),
+        v(2., 2., 1.),
+        v(3., 2., 1.),
+        v(2., 3., 1.),
+        v(0.1, 0.1, 0.),
+    ];
+    // One collapsed corner per quad: one triangle each.
+    let tri = |a: u64, b: u64, c: u64| QuadRecord { v: [a, b, c, c] };
+    let quads = [
+        tri(0, 1, 2),
+        tri(0, 2, 3),
+        tri(0, 3, 4),
+        tri(0, 4, 1),
+        tri(8, 5, 6),
+        tri(0, 6, 7),
+        tri(0, 7, 5),
+    ];
+    s.write_slab(0, &verts, &quads).unwrap();
+    let map = MergeMap::from_pairs(vec![(8, 0)], vec![]).unwrap();
+    let path = tmp.path().join("pocket.obj");
+    let stats = write_mesh(&s, &map, &path);
+    assert_eq!(stats.pockets_closed, 1);
+    let (_, ts) = parse_obj(&path);
+    assert_eq!(
+        ts,
+        vec![[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 1], [5, 6, 7]]
+    );
 }
 
 #[test]

@@ -110,6 +110,16 @@ impl CapFlips {
         }
     }
 
+    /// Keeps triangle `t` out of every flip (another repair changed it).
+    pub fn freeze(&mut self, t: (usize, usize)) {
+        self.flipped.insert(t);
+    }
+
+    /// The triangles already flipped or frozen.
+    pub fn busy(&self) -> &HashSet<(usize, usize)> {
+        &self.flipped
+    }
+
     /// Forgets a slab that has left the window: written, and no triangle
     /// sharing an edge with a pending one. (A written slab stays indexed until
     /// then, so an edge's triangles are all counted: a cap beside a

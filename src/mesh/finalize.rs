@@ -17,6 +17,7 @@
 //! vertex's output id is its id minus the number of merged ids below it.
 
 use super::caps::{cap_apex, edge_key, sorted_marks, Cap, CapFlips, CapSlab};
+use super::pockets::{PocketSlab, Pockets, REMOVED};
 use super::scratch::ScratchFile;
 use super::{
     too_many_vertices, ChunkStore, MergeMap, MeshSink, QuadRecord, VertexRecord, MAX_VERTICES,
@@ -50,6 +51,10 @@ pub struct FinalStats {
     /// Caps (slivers along a sharp edge) flipped with the triangle across their
     /// long edge (see `caps.rs`).
     pub cap_flips: u64,
+    /// Pockets (three triangles fanned around a merge target beside its own
+    /// fan) replaced by their base triangle (see `pockets.rs`); each removes two
+    /// triangles.
+    pub pockets_closed: u64,
 }
 
 /// How one quad splits into triangles, as corner indices 0..4 of the quad.
@@ -225,6 +230,20 @@ struct SlabTriangles {
     caps: Vec<Cap>,
     /// (edge key, triangle) for every edge joining two sharp vertices.
     sharp_edges: Vec<(u64, usize)>,
+    /// (merge target, triangle) for every target corner of every triangle.
+    target_corners: Vec<(u32, usize)>,
+}
+
+impl PocketSlab for SlabTriangles {
+    fn z(&self) -> usize {
+        self.z
+    }
+    fn triangle(&self, i: usize) -> [u32; 3] {
+        self.triangles[i].0
+    }
+    fn target_corners(&self) -> &[(u32, usize)] {
+        &self.target_corners
+    }
 }
 
 impl CapSlab for SlabTriangles {
@@ -295,8 +314,8 @@ impl SameVertexTriangles {
         }
     }
 
-    /// Re-files triangle `i` of slab `z` after a cap flip changed it from
-    /// `old` to `new`.
+    /// Re-files triangle `i` of slab `z` after a repair changed it from `old`
+    /// to `new` ([`REMOVED`]: not filed again).
     fn replace(&mut self, (z, i): (usize, usize), old: [u32; 3], new: [u32; 3]) {
         let (s_old, _) = Self::key(old);
         if let Some(v) = self.sets.get_mut(&s_old) {
@@ -305,8 +324,10 @@ impl SameVertexTriangles {
                 self.sets.remove(&s_old);
             }
         }
-        let (s, o) = Self::key(new);
-        self.sets.entry(s).or_default().push((z, i, o, true));
+        if new != REMOVED {
+            let (s, o) = Self::key(new);
+            self.sets.entry(s).or_default().push((z, i, o, true));
+        }
     }
 
     fn remove(&mut self, part: &SlabTriangles) {
@@ -371,6 +392,7 @@ fn triangulate_all(
     let mut written: VecDeque<SlabTriangles> = VecDeque::new();
     let mut same = SameVertexTriangles::default();
     let mut caps = CapFlips::default();
+    let mut pockets = Pockets::default();
     for z0 in (0..n).step_by(BATCH_SLABS) {
         let z1 = (z0 + BATCH_SLABS).min(n);
         window.advance(store, z0, z1 - 1)?;
@@ -391,6 +413,7 @@ fn triangulate_all(
             let part = part?;
             same.add(&part);
             caps.add(&part);
+            pockets.add(&part);
             pending.push_back(part);
         }
         // The slabs written now: those whose window is complete.
@@ -402,34 +425,87 @@ fn triangulate_all(
             continue;
         }
         let zs = pending[0].z..=pending[ready - 1].z;
-        forget_before(*zs.start(), &mut written, &mut same, &mut caps);
-        flip_caps(zs, &mut caps, &mut pending, &written, &mut same);
+        let mut repairs = Repairs {
+            same: &mut same,
+            caps: &mut caps,
+            pockets: &mut pockets,
+        };
+        repairs.forget_before(*zs.start(), &mut written);
+        repairs.close_pockets(&zs, &mut pending);
+        repairs.flip_caps(zs, &mut pending, &written);
         for _ in 0..ready {
             let Some(part) = pending.pop_front() else {
                 break;
             };
-            forget_before(part.z, &mut written, &mut same, &mut caps);
-            write_slab_triangles(&part, &mut same, spool, stats)?;
+            repairs.forget_before(part.z, &mut written);
+            write_slab_triangles(&part, repairs.same, spool, stats)?;
             written.push_back(part);
         }
     }
     stats.cap_flips = caps.count;
+    stats.pockets_closed = pockets.count;
     Ok(sorted_marks(std::mem::take(&mut caps.marks)))
 }
 
-/// Drops the written slabs that no triangle of slab `z` or later can share a
-/// vertex with.
-fn forget_before(
-    z: usize,
-    written: &mut VecDeque<SlabTriangles>,
-    same: &mut SameVertexTriangles,
-    caps: &mut CapFlips,
-) {
-    while written.front().is_some_and(|w| w.z + PAIR_REACH < z) {
-        if let Some(w) = written.pop_front() {
-            same.remove(&w);
-            caps.remove(&w);
+/// The window's bookkeeping of the repairs made before slabs are written.
+struct Repairs<'a> {
+    same: &'a mut SameVertexTriangles,
+    caps: &'a mut CapFlips,
+    pockets: &'a mut Pockets,
+}
+
+impl Repairs<'_> {
+    /// Drops the written slabs that no triangle of slab `z` or later can share
+    /// a vertex with.
+    fn forget_before(&mut self, z: usize, written: &mut VecDeque<SlabTriangles>) {
+        while written.front().is_some_and(|w| w.z + PAIR_REACH < z) {
+            if let Some(w) = written.pop_front() {
+                self.same.remove(&w);
+                self.caps.remove(&w);
+                self.pockets.remove(&w);
+            }
         }
+    }
+
+    /// Closes the pockets of the merge targets first seen in slabs `zs`.
+    fn close_pockets(
+        &mut self,
+        zs: &std::ops::RangeInclusive<usize>,
+        pending: &mut VecDeque<SlabTriangles>,
+    ) {
+        fn as_dyn(p: &SlabTriangles) -> &dyn PocketSlab {
+            p
+        }
+        let slabs: Vec<&dyn PocketSlab> = pending.iter().map(as_dyn).collect();
+        let fixes = self.pockets.decide(zs, &slabs, self.caps.busy());
+        for f in fixes {
+            let changes = [
+                (f.keep, f.base),
+                (f.dropped[0], REMOVED),
+                (f.dropped[1], REMOVED),
+            ];
+            for ((z, i), new) in changes {
+                let Some(part) = pending.iter_mut().find(|p| p.z == z) else {
+                    continue;
+                };
+                let (old, touches) = part.triangles[i];
+                part.triangles[i] = (new, touches && new != REMOVED);
+                if touches {
+                    self.same.replace((z, i), old, new);
+                }
+                self.caps.freeze((z, i));
+            }
+        }
+    }
+
+    /// The cap flips of slabs `zs` (see [`flip_caps`]).
+    fn flip_caps(
+        &mut self,
+        zs: std::ops::RangeInclusive<usize>,
+        pending: &mut VecDeque<SlabTriangles>,
+        written: &VecDeque<SlabTriangles>,
+    ) {
+        flip_caps(zs, self.caps, pending, written, self.same);
     }
 }
 
@@ -474,6 +550,9 @@ fn write_slab_triangles(
 ) -> Result<()> {
     stats.degenerate_removed += part.degenerate;
     for (i, &(out, touches_target)) in part.triangles.iter().enumerate() {
+        if out == REMOVED {
+            continue;
+        }
         let fate = if touches_target {
             same.decide(part.z, i, out)
         } else {
@@ -536,11 +615,15 @@ fn triangulate_one(
         QuadSplit::Two(ts) => ts,
     };
     let compact = ids.map(|id| (id - map.merged_below(id)) as u32);
-    let touches = ids.iter().any(|&id| map.is_target(id));
+    let target = ids.map(|id| map.is_target(id));
+    let touches = target.iter().any(|&t| t);
     for t in tris {
         let index = out.triangles.len();
         out.triangles.push((t.map(|i| compact[i]), touches));
         note_sharp_edges(t, &ids, &pos, &class, &compact, index, out);
+        for &k in t.iter().filter(|&&k| target[k]) {
+            out.target_corners.push((compact[k], index));
+        }
     }
     Ok(())
 }

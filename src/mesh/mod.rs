@@ -28,6 +28,7 @@ pub mod merge;
 pub mod obj;
 pub mod off;
 pub mod ply;
+mod pockets;
 pub mod reader;
 mod scratch;
 pub mod sharp_edges;
