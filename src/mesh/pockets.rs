@@ -113,13 +113,12 @@ impl Pockets {
     }
 }
 
-/// v's triangles as (slab, index, (a, b)) with the triangle = (v, a, b) up to
-/// rotation, sorted by (slab, index).
-fn current_fan(
-    v: u32,
-    tris: &[(usize, usize)],
-    slabs: &[&dyn PocketSlab],
-) -> Vec<((usize, usize), (u32, u32))> {
+/// One triangle (v, a, b) of a vertex v's fan: ((slab, index), (a, b)).
+type FanTriangle = ((usize, usize), (u32, u32));
+
+/// v's triangles with the triangle = (v, a, b) up to rotation, sorted by
+/// (slab, index).
+fn current_fan(v: u32, tris: &[(usize, usize)], slabs: &[&dyn PocketSlab]) -> Vec<FanTriangle> {
     let mut fan = Vec::new();
     for &(z, i) in tris {
         let Some(part) = slabs.iter().find(|s| s.z() == z) else {
@@ -137,7 +136,7 @@ fn current_fan(
 
 /// The pockets in one vertex's fan: 3-cycles of its link when the link has
 /// more than three vertices. Each triangle is in at most one pocket.
-fn pockets_of(fan: &[((usize, usize), (u32, u32))]) -> Vec<PocketFix> {
+fn pockets_of(fan: &[FanTriangle]) -> Vec<PocketFix> {
     let mut link: Vec<u32> = fan.iter().flat_map(|f| [f.1 .0, f.1 .1]).collect();
     link.sort_unstable();
     link.dedup();
