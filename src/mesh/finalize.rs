@@ -235,12 +235,6 @@ struct SlabTriangles {
 }
 
 impl PocketSlab for SlabTriangles {
-    fn z(&self) -> usize {
-        self.z
-    }
-    fn triangle(&self, i: usize) -> [u32; 3] {
-        self.triangles[i].0
-    }
     fn target_corners(&self) -> &[(u32, usize)] {
         &self.target_corners
     }
@@ -498,45 +492,37 @@ impl Repairs<'_> {
         }
     }
 
-    /// The cap flips of slabs `zs` (see [`flip_caps`]).
+    /// Decides and applies the cap flips whose earlier triangle lies in slabs
+    /// `zs` (the front of `pending`), before they are written.
     fn flip_caps(
         &mut self,
         zs: std::ops::RangeInclusive<usize>,
         pending: &mut VecDeque<SlabTriangles>,
         written: &VecDeque<SlabTriangles>,
     ) {
-        flip_caps(zs, self.caps, pending, written, self.same);
-    }
-}
-
-/// Decides and applies the cap flips whose earlier triangle lies in slabs
-/// `zs` (the front of `pending`), before they are written.
-fn flip_caps(
-    zs: std::ops::RangeInclusive<usize>,
-    caps: &mut CapFlips,
-    pending: &mut VecDeque<SlabTriangles>,
-    written: &VecDeque<SlabTriangles>,
-    same: &mut SameVertexTriangles,
-) {
-    fn as_dyn(p: &SlabTriangles) -> &dyn CapSlab {
-        p
-    }
-    let flips = caps.decide(zs, pending.iter().map(as_dyn), written.iter().map(as_dyn));
-    for f in flips {
-        let (Some(ci), Some(pi)) = (
-            pending.iter().position(|p| p.z == f.cap.0),
-            pending.iter().position(|p| p.z == f.partner.0),
-        ) else {
-            continue;
-        };
-        let (old_cap, t1) = pending[ci].triangles[f.cap.1];
-        let (old_partner, t2) = pending[pi].triangles[f.partner.1];
-        let touches = t1 || t2;
-        pending[ci].triangles[f.cap.1] = (f.new_cap, touches);
-        pending[pi].triangles[f.partner.1] = (f.new_partner, touches);
-        if touches {
-            same.replace(f.cap, old_cap, f.new_cap);
-            same.replace(f.partner, old_partner, f.new_partner);
+        fn as_dyn(p: &SlabTriangles) -> &dyn CapSlab {
+            p
+        }
+        let flips = self
+            .caps
+            .decide(zs, pending.iter().map(as_dyn), written.iter().map(as_dyn));
+        let same = &mut *self.same;
+        for f in flips {
+            let (Some(ci), Some(pi)) = (
+                pending.iter().position(|p| p.z == f.cap.0),
+                pending.iter().position(|p| p.z == f.partner.0),
+            ) else {
+                continue;
+            };
+            let (old_cap, t1) = pending[ci].triangles[f.cap.1];
+            let (old_partner, t2) = pending[pi].triangles[f.partner.1];
+            let touches = t1 || t2;
+            pending[ci].triangles[f.cap.1] = (f.new_cap, touches);
+            pending[pi].triangles[f.partner.1] = (f.new_partner, touches);
+            if touches {
+                same.replace(f.cap, old_cap, f.new_cap);
+                same.replace(f.partner, old_partner, f.new_partner);
+            }
         }
     }
 }
@@ -640,6 +626,11 @@ fn note_sharp_edges(
     out: &mut SlabTriangles,
 ) {
     let sharp = |k: usize| class[t[k]] >= 1;
+    let n_sharp = (0..3).filter(|&k| sharp(k)).count();
+    if n_sharp < 2 {
+        // No sharp edge, and no cap: a cap's long edge joins two sharp vertices.
+        return;
+    }
     for k in 0..3 {
         if sharp(k) && sharp((k + 1) % 3) {
             let key = edge_key(compact[t[k]], compact[t[(k + 1) % 3]]);

@@ -19,14 +19,12 @@
 //! with all of them known; decisions run in write order (independent of the
 //! thread count).
 
+use super::caps::CapSlab;
 use std::collections::{HashMap, HashSet};
 
-/// The slab triangles a pocket decision reads.
-pub(super) trait PocketSlab {
-    /// The slab's z.
-    fn z(&self) -> usize;
-    /// Triangle `i` (output ids); [`REMOVED`] once removed.
-    fn triangle(&self, i: usize) -> [u32; 3];
+/// The slab triangles a pocket decision reads: those of a cap decision
+/// (a removed triangle reads [`REMOVED`]), plus the merge targets' corners.
+pub(super) trait PocketSlab: CapSlab {
     /// (merge-target output id, triangle index) for each target corner of each
     /// triangle.
     fn target_corners(&self) -> &[(u32, usize)];

@@ -248,8 +248,7 @@ pub fn select(table: &SharpVertexTable, dims: [usize; 3], params: &SelectParams)
             // Only cubes the final pass can merge: within three cubes and two
             // slabs of the target (mesh::finalize::WINDOW_REACH).
             let s = &sel.selected[index_of[&target]];
-            let dz = (crate::mesh::finalize::WINDOW_REACH - 1) as u32;
-            if linf_cubes(s.cube, c.cube) <= 3 && s.cube[2].abs_diff(c.cube[2]) <= dz {
+            if mergeable_into(c.cube, s.cube) {
                 sel.cover.insert(key, target);
                 sel.stats.joined += 1;
             }
@@ -374,53 +373,57 @@ fn point_cube(p: [f32; 3], dims: [usize; 3]) -> Option<[u32; 3]> {
     Some(out)
 }
 
+/// True if the final pass can merge cube `cube` into the vertex of cube
+/// `target`: within three cubes, and two slabs (mesh::finalize::WINDOW_REACH).
+fn mergeable_into(cube: [u32; 3], target: [u32; 3]) -> bool {
+    let dz = (crate::mesh::finalize::WINDOW_REACH - 1) as u32;
+    linf_cubes(target, cube) <= 3 && target[2].abs_diff(cube[2]) <= dz
+}
+
 /// A completed corner's point can lie a cube or two from the cube that carries
 /// it: the cubes around the point (its cube and 26 neighbours, as far as the
-/// final pass reaches from the carrier: three cubes, two slabs) join its cover
-/// too, so the three edge chains end at the corner and not a cube short of it.
+/// final pass reaches from the carrier) join its cover too, so the three edge
+/// chains end at the corner and not a cube short of it.
 fn cover_around_point(
     cover: &mut HashMap<u64, u64>,
     c: &SharpCandidate,
     home: Option<[u32; 3]>,
     dims: [usize; 3],
 ) {
-    let Some(h) = home else {
-        return;
-    };
-    let dz_max = (crate::mesh::finalize::WINDOW_REACH - 1) as i64;
-    for dz in -1i64..=1 {
-        for dy in -1i64..=1 {
-            for dx in -1i64..=1 {
-                let n = [h[0] as i64 + dx, h[1] as i64 + dy, h[2] as i64 + dz];
-                if (0..3).any(|d| n[d] < 0 || n[d] as usize + 1 >= dims[d]) {
-                    continue;
-                }
-                let reach = (0..3).all(|d| (n[d] - c.cube[d] as i64).abs() <= 3);
-                if !reach || (n[2] - c.cube[2] as i64).abs() > dz_max {
-                    continue;
-                }
-                let key = cube_key([n[0] as u32, n[1] as u32, n[2] as u32], dims);
-                cover.entry(key).or_insert(c.vertex);
-            }
-        }
+    if let Some(h) = home {
+        cover_block(cover, h, c.vertex, dims, |n| mergeable_into(n, c.cube));
     }
 }
 
 /// Marks `c`'s cube and its 26 neighbours covered by `c` (first cover wins).
 fn cover_neighbours(cover: &mut HashMap<u64, u64>, c: &SharpCandidate, dims: [usize; 3]) {
+    cover_block(cover, c.cube, c.vertex, dims, |_| true);
+}
+
+/// Marks the cubes of the 3×3×3 block around `centre` that lie on the grid and
+/// pass `keep` covered by `vertex` (first cover wins).
+fn cover_block(
+    cover: &mut HashMap<u64, u64>,
+    centre: [u32; 3],
+    vertex: u64,
+    dims: [usize; 3],
+    keep: impl Fn([u32; 3]) -> bool,
+) {
     for dz in -1i64..=1 {
         for dy in -1i64..=1 {
             for dx in -1i64..=1 {
                 let n = [
-                    c.cube[0] as i64 + dx,
-                    c.cube[1] as i64 + dy,
-                    c.cube[2] as i64 + dz,
+                    centre[0] as i64 + dx,
+                    centre[1] as i64 + dy,
+                    centre[2] as i64 + dz,
                 ];
                 if (0..3).any(|d| n[d] < 0 || n[d] as usize + 1 >= dims[d]) {
                     continue;
                 }
-                let key = cube_key([n[0] as u32, n[1] as u32, n[2] as u32], dims);
-                cover.entry(key).or_insert(c.vertex);
+                let n = [n[0] as u32, n[1] as u32, n[2] as u32];
+                if keep(n) {
+                    cover.entry(cube_key(n, dims)).or_insert(vertex);
+                }
             }
         }
     }
