@@ -140,6 +140,31 @@ fn info_json(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
+/// `crease extract VOL --iso 15500 --quiet -o MESH --report REPORT EXTRA...`,
+/// which must succeed; the report.
+fn extract_with_report(
+    vol: &std::path::Path,
+    mesh: &std::path::Path,
+    report: &std::path::Path,
+    extra: &[&str],
+) -> serde_json::Value {
+    let mut args = vec![
+        "extract",
+        vol.to_str().unwrap(),
+        "--iso",
+        "15500",
+        "--quiet",
+        "-o",
+        mesh.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let out = run(&args);
+    assert!(out.status.success(), "{out:?}");
+    serde_json::from_slice(&std::fs::read(report).unwrap()).unwrap()
+}
+
 #[test]
 fn info_on_extracted_blocks_matches_the_mesh_and_the_report() {
     let dir = tempfile::tempdir().unwrap();
@@ -147,20 +172,7 @@ fn info_on_extracted_blocks_matches_the_mesh_and_the_report() {
     // Without merging, DMC gives a closed 2-manifold (README, "DMC ambiguity").
     let vol = dir.path().join("part.nhdr");
     let ply = dir.path().join("dmc.ply");
-    let report = dir.path().join("dmc.json");
-    let out = run(&[
-        "extract",
-        vol.to_str().unwrap(),
-        "--iso",
-        "15500",
-        "--no-merge",
-        "--quiet",
-        "-o",
-        ply.to_str().unwrap(),
-        "--report",
-        report.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{out:?}");
+    let r = extract_with_report(&vol, &ply, &dir.path().join("dmc.json"), &["--no-merge"]);
     let (pos, sharp, tris) = read_ply(&ply);
     let j = info_json(&ply);
     assert_eq!(j["vertices"], pos.len());
@@ -179,25 +191,11 @@ fn info_on_extracted_blocks_matches_the_mesh_and_the_report() {
         assert_eq!(j["bounding_box"]["min"][k].as_f64().unwrap() as f32, lo);
         assert_eq!(j["bounding_box"]["max"][k].as_f64().unwrap() as f32, hi);
     }
-    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
     assert_eq!(j["non_manifold_edges"], r["mesh"]["non_manifold_edges"]);
 
     // The merged MERGESHARP mesh: info's count of non-manifold edges is the
     // extract report's, and closed/manifold follow from the counts.
-    let report = dir.path().join("merged.json");
-    let out = run(&[
-        "extract",
-        vol.to_str().unwrap(),
-        "--iso",
-        "15500",
-        "--quiet",
-        "-o",
-        merged.to_str().unwrap(),
-        "--report",
-        report.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{out:?}");
-    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    let r = extract_with_report(&vol, &merged, &dir.path().join("merged.json"), &[]);
     let m = info_json(&merged);
     assert_eq!(m["non_manifold_edges"], r["mesh"]["non_manifold_edges"]);
     assert_eq!(m["triangles"], r["mesh"]["triangles"]);
