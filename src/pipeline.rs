@@ -329,15 +329,7 @@ fn with_reader<T>(
                 let r = src.next_slice(&mut buf);
                 busy += t0.elapsed();
                 let msg = r.map(|()| {
-                    let (mut nan, mut min, mut max) = (0u64, f32::INFINITY, f32::NEG_INFINITY);
-                    for &v in &buf {
-                        if v.is_finite() {
-                            min = min.min(v);
-                            max = max.max(v);
-                        } else {
-                            nan += 1;
-                        }
-                    }
+                    let range = crate::volume::stats::finite_range(&buf);
                     let above = classify.map(|iso| {
                         let mut plane = BitPlane::new(nx, ny);
                         plane.set_above(&buf, iso);
@@ -345,9 +337,9 @@ fn with_reader<T>(
                     });
                     ReadSlice {
                         data: buf,
-                        nan,
-                        min,
-                        max,
+                        nan: range.non_finite,
+                        min: range.min,
+                        max: range.max,
                         above,
                     }
                 });
@@ -1139,7 +1131,9 @@ impl<'a> Pass1<'a> {
         if self.next_ready && self.next_dmc.z == c {
             std::mem::swap(&mut self.dmc, &mut self.next_dmc);
         } else {
-            self.extractor.extract(&self.scalars, c, &mut self.dmc)?;
+            let planes = planes_around(&self.above, c);
+            self.extractor
+                .extract_classified(&self.scalars, &planes, c, &mut self.dmc)?;
         }
         self.next_ready = false;
         if self.params.method == Method::Mc {
@@ -1273,9 +1267,10 @@ impl<'a> Pass1<'a> {
         let cubes = &self.dmc.cubes;
         let (results, positioners) = (&mut self.results, &mut self.positioners);
         let (extractor, scalars, next) = (&mut self.extractor, &self.scalars, &mut self.next_dmc);
+        let planes = planes_around(&self.above, c + 1);
         let mut extract_next = || -> Result<()> {
             if ahead {
-                extractor.extract(scalars, c + 1, next)?;
+                extractor.extract_classified(scalars, &planes, c + 1, next)?;
             }
             Ok(())
         };
@@ -1308,6 +1303,16 @@ impl<'a> Pass1<'a> {
         self.next_ready = ahead;
         Ok(())
     }
+}
+
+/// The bit planes of slices z − 2 ..= z + 2 that the ring `above` holds: what
+/// DMC on slab z reads ([`SlabExtractor::extract_classified`]).
+fn planes_around(above: &[(usize, BitPlane)], z: usize) -> [Option<&BitPlane>; 5] {
+    std::array::from_fn(|k| {
+        let zk = (z + k).checked_sub(SlabExtractor::WINDOW_BEHIND)?;
+        let (at, plane) = &above[zk % above.len()];
+        (*at == zk).then_some(plane)
+    })
 }
 
 /// Pass-1 output of the positioned slabs, written slab by slab in z order:

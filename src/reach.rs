@@ -75,18 +75,12 @@ impl BitPlane {
     /// NaN counts as below, as in the DMC table.
     pub fn set_above(&mut self, values: &[f32], iso: f32) {
         debug_assert_eq!(values.len(), self.nx * self.ny);
-        for (row, out) in values
-            .chunks_exact(self.nx.max(1))
-            .zip(self.bits.chunks_exact_mut(self.words))
-        {
-            for (chunk, w) in row.chunks(64).zip(out.iter_mut()) {
-                let mut word = 0u64;
-                for (k, &v) in chunk.iter().enumerate() {
-                    word |= u64::from(v >= iso) << k;
-                }
-                *w = word;
-            }
+        #[cfg(target_arch = "x86_64")]
+        if crate::grad::simd_available() {
+            // SAFETY: the CPU supports AVX2, the one requirement of the function.
+            return unsafe { set_above_avx2(self, values, iso) };
         }
+        set_above_words(self, values, iso)
     }
 
     /// Sets this plane to "the gradient is usable" (finite and not (0,0,0)) for
@@ -152,25 +146,10 @@ impl BitPlane {
     pub fn set_active_cubes(&mut self, a: &BitPlane, b: &BitPlane) {
         debug_assert_eq!(a.dims(), self.dims());
         debug_assert_eq!(b.dims(), self.dims());
-        let last = self.last_word_mask(self.nx.saturating_sub(1));
         self.bits.fill(0);
         let w = self.words;
         for y in 0..self.ny.saturating_sub(1) {
-            let rows = [a.row(y), a.row(y + 1), b.row(y), b.row(y + 1)];
-            let out = &mut self.bits[y * w..(y + 1) * w];
-            for (i, o) in out.iter_mut().enumerate() {
-                let (mut all, mut any) = (!0u64, 0u64);
-                for r in rows {
-                    let here = r[i];
-                    let next = (here >> 1) | r.get(i + 1).map_or(0, |n| n << 63);
-                    all &= here & next;
-                    any |= here | next;
-                }
-                *o = any & !all;
-            }
-            if let Some(o) = out.last_mut() {
-                *o &= last;
-            }
+            active_cubes_row(a, b, y, &mut self.bits[y * w..(y + 1) * w]);
         }
     }
 
@@ -241,6 +220,45 @@ impl BitPlane {
     }
 }
 
+/// [`BitPlane::set_above`] compiled with AVX2 (a compare and a mask move per
+/// 8 samples).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn set_above_avx2(plane: &mut BitPlane, values: &[f32], iso: f32) {
+    set_above_words(plane, values, iso)
+}
+
+#[inline(always)]
+fn set_above_words(plane: &mut BitPlane, values: &[f32], iso: f32) {
+    for (row, out) in values
+        .chunks_exact(plane.nx.max(1))
+        .zip(plane.bits.chunks_exact_mut(plane.words))
+    {
+        let chunks = row.chunks_exact(64);
+        let rest = chunks.remainder();
+        let mut words = out.iter_mut();
+        for (chunk, w) in chunks.zip(&mut words) {
+            // Eight samples to a byte, so the compiler can use a mask move.
+            let mut bytes = [0u8; 8];
+            for (b, eight) in bytes.iter_mut().zip(chunk.chunks_exact(8)) {
+                let mut m = 0u8;
+                for (k, &v) in eight.iter().enumerate() {
+                    m |= u8::from(v >= iso) << k;
+                }
+                *b = m;
+            }
+            *w = u64::from_le_bytes(bytes);
+        }
+        if let Some(w) = words.next() {
+            let mut word = 0u64;
+            for (k, &v) in rest.iter().enumerate() {
+                word |= u64::from(v >= iso) << k;
+            }
+            *w = word;
+        }
+    }
+}
+
 /// ORs `src` shifted by `d` bits (bit x goes to x + d; bits leaving the row are
 /// dropped) into `dst`.
 fn or_shifted(dst: &mut [u64], src: &[u64], d: i64) {
@@ -261,6 +279,29 @@ fn or_shifted(dst: &mut [u64], src: &[u64], d: i64) {
         };
         dst[i as usize] |= (lo << bits) | hi;
     }
+}
+
+/// Sets `out` (one row of words of `a`) to the active cubes of cube row y of
+/// the slab between the slices classified in `a` and `b`: bit x is the cube
+/// whose lowest corner is (x, y), active when some but not all of its 8 corners
+/// are above the isovalue. The last column (no corners beyond it) stays clear.
+/// False if the row has no active cube.
+pub fn active_cubes_row(a: &BitPlane, b: &BitPlane, y: usize, out: &mut [u64]) -> bool {
+    let rows = [a.row(y), a.row(y + 1), b.row(y), b.row(y + 1)];
+    for (i, o) in out.iter_mut().enumerate() {
+        let (mut all, mut any) = (!0u64, 0u64);
+        for r in rows {
+            let here = r[i];
+            let next = (here >> 1) | r.get(i + 1).map_or(0, |n| n << 63);
+            all &= here & next;
+            any |= here | next;
+        }
+        *o = any & !all;
+    }
+    if let Some(o) = out.last_mut() {
+        *o &= a.last_word_mask(a.nx.saturating_sub(1));
+    }
+    out.iter().any(|&w| w != 0)
 }
 
 #[cfg(test)]
@@ -325,14 +366,18 @@ mod tests {
     fn active_cubes_and_reach_match_the_direct_definitions() {
         for (nx, ny) in [(1, 1), (2, 2), (5, 3), (63, 4), (64, 5), (65, 7), (130, 9)] {
             for seed in 0..4 {
-                let (a, b) = (slice(nx, ny, seed), slice(nx, ny, seed + 100));
+                let (mut a, b) = (slice(nx, ny, seed), slice(nx, ny, seed + 100));
+                a[(seed as usize * 7) % (nx * ny)] = f32::NAN;
                 let iso = 50.0 + seed as f32 * 20.0;
                 let (mut pa, mut pb) = (BitPlane::new(nx, ny), BitPlane::new(nx, ny));
                 pa.set_above(&a, iso);
                 pb.set_above(&b, iso);
-                for (x, &v) in a.iter().enumerate().take(nx) {
-                    assert_eq!(pa.get(x, 0), v >= iso);
+                for (k, &v) in a.iter().enumerate() {
+                    assert_eq!(pa.get(k % nx, k / nx), v >= iso, "{nx}x{ny} sample {k}");
                 }
+                let mut plain = BitPlane::new(nx, ny);
+                set_above_words(&mut plain, &a, iso);
+                assert_eq!(plain.bits, pa.bits);
                 let mut cubes = BitPlane::new(nx, ny);
                 cubes.set_active_cubes(&pa, &pb);
                 let want = naive_active(&a, &b, nx, ny, iso);

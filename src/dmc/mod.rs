@@ -51,6 +51,7 @@ pub use table::{
 };
 
 use crate::error::{Error, Result};
+use crate::reach::{active_cubes_row, BitPlane};
 use crate::volume::SliceWindow;
 
 /// One DMC vertex: patch `patch` of the cube whose lowest corner is `cube`.
@@ -121,6 +122,9 @@ struct Slices<'a> {
     nx: usize,
     z0: isize,
     s: [Option<&'a [f32]>; 5],
+    /// The same slices classified against the isovalue, where the caller has
+    /// them ([`SlabExtractor::extract_classified`]).
+    planes: [Option<&'a BitPlane>; 5],
 }
 
 impl Slices<'_> {
@@ -130,6 +134,20 @@ impl Slices<'_> {
             Some(s) => s[y * self.nx + x],
             None => f32::NAN,
         }
+    }
+
+    /// Sample (x, y, z) ≥ iso (NaN and off-grid slices are below), from the
+    /// slice's bit plane when there is one.
+    fn is_above(&self, x: usize, y: usize, z: usize, iso: f32) -> bool {
+        match self.planes[(z as isize - self.z0) as usize] {
+            Some(p) => p.get(x, y),
+            None => self.at(x, y, z) >= iso,
+        }
+    }
+
+    /// The bit plane of slice z, if the caller gave one.
+    fn plane(&self, z: usize) -> Option<&BitPlane> {
+        self.planes[(z as isize - self.z0) as usize]
     }
 
     /// Slice z (in the window by construction).
@@ -188,18 +206,74 @@ impl SlabExtractor {
         z: usize,
         out: &mut SlabDmc,
     ) -> Result<()> {
-        let slices = self.slices(window, z)?;
+        self.extract_classified(window, &[None; 5], z, out)
+    }
+
+    /// [`SlabExtractor::extract`], with `planes[k]` (if given) the
+    /// classification of slice z − 2 + k against the isovalue
+    /// ([`BitPlane::set_above`]): the active cubes are then found 64 at a
+    /// time from the bits, and corners are read from the bits instead of the
+    /// samples. The result is the same.
+    pub fn extract_classified(
+        &mut self,
+        window: &SliceWindow<f32>,
+        planes: &[Option<&BitPlane>; 5],
+        z: usize,
+        out: &mut SlabDmc,
+    ) -> Result<()> {
+        let mut slices = self.slices(window, z)?;
+        let [nx, ny, _] = self.dims;
+        for (slot, plane) in slices.planes.iter_mut().zip(planes) {
+            *slot = plane.filter(|p| p.dims() == [nx, ny]);
+        }
         out.z = z;
         out.cubes.clear();
         out.quads.clear();
+        if let (Some(a), Some(b)) = (slices.plane(z), slices.plane(z + 1)) {
+            let mut active = vec![0u64; a.row(0).len()];
+            for y in 0..ny - 1 {
+                if active_cubes_row(a, b, y, &mut active) {
+                    self.scan_active(&slices, &active, [a, b], y, z, out)?;
+                }
+            }
+            return Ok(());
+        }
         self.classify(&slices, z, 0);
         self.classify(&slices, z + 1, 1);
-        let ny = self.dims[1];
         for y in 0..ny - 1 {
             if self.row_is_uniform(y) {
                 continue;
             }
             self.scan_row(&slices, y, z, out)?;
+        }
+        Ok(())
+    }
+
+    /// [`SlabExtractor::scan_row`] for the cubes of row (y, z) set in
+    /// `active`, their corners read from the slices' bit planes `[a, b]`.
+    fn scan_active(
+        &self,
+        s: &Slices,
+        active: &[u64],
+        [a, b]: [&BitPlane; 2],
+        y: usize,
+        z: usize,
+        out: &mut SlabDmc,
+    ) -> Result<()> {
+        let col = |x: usize| {
+            u8::from(a.get(x, y))
+                | u8::from(a.get(x, y + 1)) << 1
+                | u8::from(b.get(x, y)) << 2
+                | u8::from(b.get(x, y + 1)) << 3
+        };
+        for (i, &word) in active.iter().enumerate() {
+            let mut bits = word;
+            while bits != 0 {
+                let x = 64 * i + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let config = spread(col(x)) | (spread(col(x + 1)) << 1);
+                self.push_cube(s, [x, y, z], config, out)?;
+            }
         }
         Ok(())
     }
@@ -236,7 +310,12 @@ impl SlabExtractor {
             }
             *slot = window.get(zk);
         }
-        Ok(Slices { nx, z0, s })
+        Ok(Slices {
+            nx,
+            z0,
+            s,
+            planes: [None; 5],
+        })
     }
 
     /// Row classes of slice `z` into cache slot `slot`, reusing the other slot if
@@ -279,16 +358,20 @@ impl SlabExtractor {
             if config == 0 || config == 0xff {
                 continue;
             }
-            let case = self.case_with_config(s, [x, y, z], config);
-            let cube = [x as u32, y as u32, z as u32];
-            out.cubes.push(ActiveCube {
-                cube,
-                case,
-                patches: case.patches().count() as u8,
-            });
-            self.emit_quads(s, [x, y, z], config, out)?;
+            self.push_cube(s, [x, y, z], config, out)?;
         }
         Ok(())
+    }
+
+    /// Adds active cube `c` with corner config `config` and its quads.
+    fn push_cube(&self, s: &Slices, c: [usize; 3], config: u8, out: &mut SlabDmc) -> Result<()> {
+        let case = self.case_with_config(s, c, config);
+        out.cubes.push(ActiveCube {
+            cube: c.map(|v| v as u32),
+            case,
+            patches: case.patches().count() as u8,
+        });
+        self.emit_quads(s, c, config, out)
     }
 
     /// The ≥ iso bits of the four samples (y,z), (y+1,z), (y,z+1), (y+1,z+1) at x.
@@ -302,15 +385,17 @@ impl SlabExtractor {
 
     /// The config of cube `c` (must lie in the grid and the window).
     fn config_at(&self, s: &Slices, c: [usize; 3]) -> u8 {
-        let mut v = [0f32; 8];
+        let mut config = 0u8;
         for (k, o) in CORNER_OFFSETS.iter().enumerate() {
-            v[k] = s.at(
+            let above = s.is_above(
                 c[0] + o[0] as usize,
                 c[1] + o[1] as usize,
                 c[2] + o[2] as usize,
+                self.iso,
             );
+            config |= u8::from(above) << k;
         }
-        config(&v, self.iso)
+        config
     }
 
     /// The case of cube `c` given its config: looks across its (at most one)
@@ -549,6 +634,45 @@ mod tests {
             for c in &o.cubes {
                 assert_eq!(c.patches as usize, c.case.patches().count());
             }
+        }
+    }
+
+    #[test]
+    fn classified_slices_give_the_same_cubes_and_quads() {
+        // Widths across a word boundary, NaNs (below), a constant slice; some
+        // planes missing (read from the samples instead).
+        for (dims, seed) in [([70, 5, 6], 3), ([64, 4, 5], 7), ([3, 3, 3], 11)] {
+            let len = dims[0] * dims[1];
+            let mut data = noise(len * dims[2], seed);
+            for k in (0..data.len()).step_by(17) {
+                data[k] = f32::NAN;
+            }
+            data[..len].fill(0.7);
+            let want = run(dims, &data, 0.5);
+            let mut w = SliceWindow::new(len, 5, dims[2]);
+            let mut ex = SlabExtractor::new(dims, 0.5).unwrap();
+            let planes: Vec<BitPlane> = data
+                .chunks_exact(len)
+                .map(|s| {
+                    let mut p = BitPlane::new(dims[0], dims[1]);
+                    p.set_above(s, 0.5);
+                    p
+                })
+                .collect();
+            for z in 0..dims[2] - 1 {
+                while w.next_z() <= (z + 2).min(dims[2] - 1) {
+                    let k = w.next_z();
+                    w.push(&data[k * len..(k + 1) * len]);
+                }
+                let given: [Option<&BitPlane>; 5] = std::array::from_fn(|k| {
+                    let zk = (z + k).checked_sub(2)?;
+                    planes.get(zk).filter(|_| zk != 4)
+                });
+                let mut out = SlabDmc::default();
+                ex.extract_classified(&w, &given, z, &mut out).unwrap();
+                assert_eq!(out, want[z], "dims {dims:?} slab {z}");
+            }
+            assert!(want.iter().any(|o| !o.cubes.is_empty()));
         }
     }
 
