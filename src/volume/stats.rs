@@ -147,16 +147,10 @@ impl VolumeStats {
 
     /// Adds the samples of one slice.
     pub fn add_slice(&mut self, values: &[f32]) {
-        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        let mut finite = 0u64;
-        for &v in values {
-            if v.is_finite() {
-                lo = lo.min(v);
-                hi = hi.max(v);
-                finite += 1;
-            }
-        }
-        self.nan += values.len() as u64 - finite;
+        let range = finite_range(values);
+        let (lo, hi) = (range.min, range.max);
+        let finite = values.len() as u64 - range.non_finite;
+        self.nan += range.non_finite;
         if finite == 0 {
             return;
         }
@@ -347,6 +341,78 @@ pub fn scan(src: &mut dyn crate::volume::SliceSource) -> crate::Result<VolumeSta
     Ok(stats)
 }
 
+/// The smallest and largest finite values of a slice and how many values are
+/// not finite (NaN or ±∞); `min` > `max` (±∞) when none is finite.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FiniteRange {
+    /// Smallest finite value (+∞ if none).
+    pub min: f32,
+    /// Largest finite value (−∞ if none).
+    pub max: f32,
+    /// Values that are NaN or infinite.
+    pub non_finite: u64,
+}
+
+/// [`FiniteRange`] of `values`: every slice of every run passes through it
+/// (reader thread of `extract`, `info`), so it is written to vectorise (16
+/// lanes, branch-free), in an AVX2 build where the CPU has it.
+pub fn finite_range(values: &[f32]) -> FiniteRange {
+    #[cfg(target_arch = "x86_64")]
+    if crate::grad::simd_available() {
+        // SAFETY: the CPU supports AVX2, the one requirement of the function.
+        return unsafe { finite_range_avx2(values) };
+    }
+    finite_range_lanes(values)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn finite_range_avx2(values: &[f32]) -> FiniteRange {
+    finite_range_lanes(values)
+}
+
+#[inline(always)]
+fn finite_range_lanes(values: &[f32]) -> FiniteRange {
+    const LANES: usize = 16;
+    let mut lo = [f32::INFINITY; LANES];
+    let mut hi = [f32::NEG_INFINITY; LANES];
+    let mut non_finite = 0u64;
+    // Blocks short enough that the u32 lane counters cannot overflow.
+    for block in values.chunks(LANES << 24) {
+        let mut count = [0u32; LANES];
+        let chunks = block.chunks_exact(LANES);
+        let rest = chunks.remainder();
+        for c in chunks {
+            for k in 0..LANES {
+                let v = c[k];
+                let finite = v.abs() < f32::INFINITY;
+                count[k] += u32::from(!finite);
+                let (l, h) = if finite {
+                    (v, v)
+                } else {
+                    (f32::INFINITY, f32::NEG_INFINITY)
+                };
+                lo[k] = if l < lo[k] { l } else { lo[k] };
+                hi[k] = if h > hi[k] { h } else { hi[k] };
+            }
+        }
+        for &v in rest {
+            if v.is_finite() {
+                lo[0] = lo[0].min(v);
+                hi[0] = hi[0].max(v);
+            } else {
+                count[0] += 1;
+            }
+        }
+        non_finite += count.iter().map(|&c| u64::from(c)).sum::<u64>();
+    }
+    FiniteRange {
+        min: lo.iter().fold(f32::INFINITY, |a, &b| a.min(b)),
+        max: hi.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b)),
+        non_finite,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -369,6 +435,40 @@ mod tests {
             st.add_slice(&slice);
         }
         st
+    }
+
+    #[test]
+    fn finite_range_matches_a_plain_loop() {
+        let mut x = 12345u64;
+        for n in [0usize, 1, 15, 16, 17, 100, 1000] {
+            let mut v: Vec<f32> = (0..n)
+                .map(|_| {
+                    x = x
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    (x >> 40) as f32 - 8e6
+                })
+                .collect();
+            for (k, bad) in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY]
+                .iter()
+                .enumerate()
+            {
+                if let Some(s) = v.get_mut(7 * k + 3) {
+                    *s = *bad;
+                }
+            }
+            let finite: Vec<f32> = v.iter().copied().filter(|s| s.is_finite()).collect();
+            let r = finite_range(&v);
+            assert_eq!(r.non_finite, (n - finite.len()) as u64, "n {n}");
+            assert_eq!(r.min, finite.iter().copied().fold(f32::INFINITY, f32::min));
+            assert_eq!(
+                r.max,
+                finite.iter().copied().fold(f32::NEG_INFINITY, f32::max)
+            );
+            assert_eq!(r, finite_range_lanes(&v));
+        }
+        let none = finite_range(&[f32::NAN; 40]);
+        assert!(none.min > none.max && none.non_finite == 40);
     }
 
     #[test]
