@@ -28,7 +28,7 @@
 //! holds them: in RAM (13 bytes per vertex) when that fits half the budget,
 //! else in a memory-mapped temporary file.
 
-use super::sharp_edges::table::{HalfEdge, HalfEdgeTable, FLAG_FORWARD};
+use super::sharp_edges::table::{HalfEdge, HalfEdgeTable, FLAG_FORWARD, PLAIN_BYTES};
 use super::sharp_edges::vertices::{VertexStore, RAM_BYTES_PER_VERTEX};
 use super::sharp_edges::{face_normal, DEFAULT_MEMORY_BUDGET};
 use super::{MeshSink, PlyReader, CLASS_CORNER, CLASS_EDGE, CLASS_SMOOTH, MAX_VERTICES};
@@ -184,8 +184,9 @@ impl MeshInspector {
         } else {
             budget
         };
+        // No half-edge carries a normal here.
         self.table = Some(HalfEdgeTable::new(
-            expected_triangles.saturating_mul(3),
+            expected_triangles.saturating_mul(3 * PLAIN_BYTES),
             table_budget,
             dir,
         ));

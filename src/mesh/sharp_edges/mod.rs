@@ -50,7 +50,7 @@ use crate::synth::ExpectedDegree;
 use serde::{Deserialize, Serialize};
 use std::io::BufRead;
 use std::path::PathBuf;
-use table::{HalfEdge, HalfEdgeTable, FLAG_FORWARD, FLAG_NORMAL};
+use table::{HalfEdge, HalfEdgeTable, FLAG_FORWARD, FLAG_NORMAL, NORMAL_BYTES, PLAIN_BYTES};
 use vertices::{VertexStore, RAM_BYTES_PER_VERTEX};
 
 /// The paper's threshold: mesh edges with a dihedral angle below 140° are sharp.
@@ -282,8 +282,15 @@ impl SharpEdgeFinder {
             budget
         };
         self.stats.vertices_in_ram = store.in_ram();
+        // SELECTIVEFINDSHARP gives a normal only to edges between two sharp
+        // vertices, a small minority.
+        let per_half_edge = if self.params.selective {
+            PLAIN_BYTES
+        } else {
+            NORMAL_BYTES
+        };
         self.table = Some(HalfEdgeTable::new(
-            expected_triangles.saturating_mul(3),
+            expected_triangles.saturating_mul(3 * per_half_edge),
             table_budget,
             self.params.temp_dir.as_deref(),
         ));

@@ -9,8 +9,15 @@
 //!  per-partition buffer ──(full, and memory is short)──▶ zstd block appended to
 //!        │                                               one scratch file
 //!        ▼  after the last triangle, partition by partition:
-//!  blocks + buffer ──▶ Vec ──sort by key──▶ groups of equal (lo, hi) = mesh edges
+//!  blocks + buffer ──▶ 2 Vecs ──sort──▶ merged: groups of equal (lo, hi) = mesh edges
 //! ```
+//!
+//! In memory a half-edge without a normal (the usual case in
+//! SELECTIVEFINDSHARP, where only edges between two sharp vertices carry one,
+//! and in `crease info`) is one packed u64 whose order is the order of
+//! (lo, hi, flags); the few with a normal are kept beside them with it. A
+//! partition thus holds three times the half-edges of a 24-byte record in the
+//! same memory, and sorts plain integers.
 //!
 //! All half-edges of one mesh edge land in the same partition, so each
 //! partition is processed alone. P is chosen from the expected number of
@@ -36,8 +43,10 @@ pub(crate) const FLAG_FORWARD: u8 = 1;
 /// in SELECTIVEFINDSHARP, both endpoints are sharp).
 pub(crate) const FLAG_NORMAL: u8 = 2;
 
-/// Bytes one half-edge takes in memory (for sizing partitions).
-pub(crate) const HALF_EDGE_BYTES: u64 = std::mem::size_of::<HalfEdge>() as u64;
+/// Bytes a half-edge without a normal takes in memory (for sizing partitions).
+pub(crate) const PLAIN_BYTES: u64 = std::mem::size_of::<u64>() as u64;
+/// Bytes a half-edge with a normal takes in memory.
+pub(crate) const NORMAL_BYTES: u64 = std::mem::size_of::<NormalEdge>() as u64;
 /// How often an oversized partition is split again before it is processed in
 /// memory regardless (only a pathological mesh, one edge shared by millions of
 /// faces, gets there).
@@ -68,6 +77,21 @@ impl HalfEdge {
     /// The two vertex ids, lower first.
     pub fn ends(&self) -> [u32; 2] {
         [(self.key >> 32) as u32, self.key as u32]
+    }
+
+    /// The in-memory sort key: lo, hi and the flags packed so that the u64
+    /// order is the order of (key, flags).
+    fn packed(&self) -> u64 {
+        ((self.key >> 32) << 33) | ((self.key & 0x7fff_ffff) << 2) | u64::from(self.flags & 3)
+    }
+
+    /// The half-edge of a packed key (without a normal).
+    fn unpack(p: u64, normal: [f32; 3]) -> HalfEdge {
+        HalfEdge {
+            key: ((p >> 33) << 32) | ((p >> 2) & 0x7fff_ffff),
+            normal,
+            flags: (p & 3) as u8,
+        }
     }
 
     /// Appends the block encoding of this record to `out`.
@@ -135,12 +159,92 @@ struct BlockRef {
     raw: u32,
 }
 
+/// A half-edge with a normal, in memory: its packed key and the normal.
+#[derive(Clone, Copy, Debug)]
+struct NormalEdge {
+    packed: u64,
+    normal: [f32; 3],
+}
+
+/// Half-edges in memory: packed keys of those without a normal, and those with.
+#[derive(Debug, Default)]
+struct Records {
+    plain: Vec<u64>,
+    normals: Vec<NormalEdge>,
+}
+
+impl Records {
+    fn push(&mut self, h: HalfEdge) {
+        if h.flags & FLAG_NORMAL != 0 {
+            self.normals.push(NormalEdge {
+                packed: h.packed(),
+                normal: h.normal,
+            });
+        } else {
+            self.plain.push(h.packed());
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.plain.len() + self.normals.len()
+    }
+
+    fn bytes(&self) -> u64 {
+        self.plain.len() as u64 * PLAIN_BYTES + self.normals.len() as u64 * NORMAL_BYTES
+    }
+
+    fn is_empty(&self) -> bool {
+        self.plain.is_empty() && self.normals.is_empty()
+    }
+
+    /// Every record as a [`HalfEdge`] (in no particular order).
+    fn iter(&self) -> impl Iterator<Item = HalfEdge> + '_ {
+        let plain = self.plain.iter().map(|&p| HalfEdge::unpack(p, [0.0; 3]));
+        let normals = self
+            .normals
+            .iter()
+            .map(|n| HalfEdge::unpack(n.packed, n.normal));
+        plain.chain(normals)
+    }
+
+    /// Sorts, then hands each group of equal vertex pairs to `group`, its
+    /// half-edges in (key, flags) order.
+    fn group_by_edge(mut self, group: &mut dyn FnMut(&[HalfEdge])) {
+        self.plain.sort_unstable();
+        self.normals.sort_unstable_by_key(|n| n.packed);
+        let (mut i, mut j) = (0, 0);
+        let mut g: Vec<HalfEdge> = Vec::with_capacity(4);
+        let edge = |p: u64| p >> 2;
+        while i < self.plain.len() || j < self.normals.len() {
+            let next = match (self.plain.get(i), self.normals.get(j)) {
+                (Some(&a), Some(b)) => edge(a).min(edge(b.packed)),
+                (Some(&a), None) => edge(a),
+                (None, Some(b)) => edge(b.packed),
+                (None, None) => break,
+            };
+            g.clear();
+            // Flags without FLAG_NORMAL sort first, so plain records lead.
+            while let Some(&a) = self.plain.get(i).filter(|&&a| edge(a) == next) {
+                g.push(HalfEdge::unpack(a, [0.0; 3]));
+                i += 1;
+            }
+            while let Some(b) = self.normals.get(j).filter(|b| edge(b.packed) == next) {
+                g.push(HalfEdge::unpack(b.packed, b.normal));
+                j += 1;
+            }
+            group(&g);
+        }
+    }
+}
+
 /// One partition: spilled blocks plus the records still in memory.
 #[derive(Debug, Default)]
 struct Partition {
     blocks: Vec<BlockRef>,
-    mem: Vec<HalfEdge>,
+    mem: Records,
     count: u64,
+    /// In-memory bytes of all its records (spilled or not).
+    bytes: u64,
 }
 
 /// The scratch file the blocks go to, created at the first spill.
@@ -168,29 +272,33 @@ pub(crate) struct TableStats {
 pub(crate) struct HalfEdgeTable {
     salt: u64,
     parts: Vec<Partition>,
-    /// Most records one partition may hold when processed.
-    cap: usize,
-    /// Records per spilled block.
-    block: usize,
-    /// Records in all in-memory buffers.
-    buffered: usize,
+    /// Most bytes one partition may take in memory when processed.
+    cap: u64,
+    /// Bytes of a partition's buffer that make one spilled block.
+    block: u64,
+    /// Bytes in all in-memory buffers.
+    buffered: u64,
     spill: Option<Spill>,
     temp_dir: Option<PathBuf>,
     stats: TableStats,
 }
 
 impl HalfEdgeTable {
-    /// A table for about `expected` half-edges in `budget` bytes of memory.
-    pub(crate) fn new(expected: u64, budget: u64, temp_dir: Option<&Path>) -> Self {
-        Self::with_salt(expected, budget, temp_dir, 0)
+    /// A table for about `expected_bytes` of half-edges ([`PLAIN_BYTES`] or
+    /// [`NORMAL_BYTES`] each) in `budget` bytes of memory.
+    pub(crate) fn new(expected_bytes: u64, budget: u64, temp_dir: Option<&Path>) -> Self {
+        Self::with_salt(expected_bytes, budget, temp_dir, 0)
     }
 
     fn with_salt(expected: u64, budget: u64, temp_dir: Option<&Path>, salt: u64) -> Self {
-        // One partition of `cap` records is resident while being sorted, next to
-        // at most cap/2 + P·block buffered records of the others: ≈ 1.5·cap in all.
-        let cap = usize::try_from((budget / HALF_EDGE_BYTES * 2 / 3).max(64)).unwrap_or(usize::MAX);
-        let p = usize::try_from(expected.div_ceil(cap as u64).max(1)).unwrap_or(usize::MAX);
-        let block = (cap / (2 * p)).clamp(MIN_BLOCK_RECORDS, MAX_BLOCK_RECORDS);
+        // One partition of `cap` bytes is resident while being sorted, next to
+        // at most cap/2 + P·block buffered bytes of the others: ≈ 1.5·cap in all.
+        let cap = (budget * 2 / 3).max(64 * NORMAL_BYTES);
+        let p = usize::try_from(expected.div_ceil(cap).max(1)).unwrap_or(usize::MAX);
+        let block = (cap / (2 * p as u64)).clamp(
+            MIN_BLOCK_RECORDS as u64 * PLAIN_BYTES,
+            MAX_BLOCK_RECORDS as u64 * PLAIN_BYTES,
+        );
         HalfEdgeTable {
             salt,
             parts: (0..p).map(|_| Partition::default()).collect(),
@@ -209,12 +317,25 @@ impl HalfEdgeTable {
     /// Adds one half-edge.
     pub(crate) fn push(&mut self, h: HalfEdge) -> Result<()> {
         let p = (mix(h.key ^ self.salt) % self.parts.len() as u64) as usize;
+        let size = if h.flags & FLAG_NORMAL != 0 {
+            NORMAL_BYTES
+        } else {
+            PLAIN_BYTES
+        };
+        // The buffers of the other partitions wait in memory while one is
+        // processed, so they may hold cap/2; a lone partition may hold cap.
+        let spill_above = if self.parts.len() == 1 {
+            self.cap
+        } else {
+            self.cap / 2
+        };
         let part = &mut self.parts[p];
         part.mem.push(h);
         part.count += 1;
-        self.buffered += 1;
+        part.bytes += size;
+        self.buffered += size;
         self.stats.half_edges += 1;
-        if part.mem.len() >= self.block && self.buffered > self.cap / 2 {
+        if part.mem.bytes() >= self.block && self.buffered > spill_above {
             self.flush(p)?;
         }
         if self.buffered > self.cap {
@@ -247,7 +368,7 @@ impl HalfEdgeTable {
             .ok_or_else(|| internal("no spill file"))?;
         let part = &mut self.parts[p];
         spill.raw.clear();
-        for h in &part.mem {
+        for h in part.mem.iter() {
             h.encode(&mut spill.raw);
         }
         let path = spill.file.path().to_path_buf();
@@ -268,8 +389,8 @@ impl HalfEdgeTable {
         });
         spill.end += data.len() as u64;
         self.stats.spilled_bytes += data.len() as u64;
-        self.buffered -= part.mem.len();
-        part.mem = Vec::new();
+        self.buffered -= part.mem.bytes();
+        part.mem = Records::default();
         Ok(())
     }
 
@@ -283,15 +404,11 @@ impl HalfEdgeTable {
     fn process_level(&mut self, depth: u32, group: &mut dyn FnMut(&[HalfEdge])) -> Result<()> {
         for p in 0..self.parts.len() {
             let part = std::mem::take(&mut self.parts[p]);
-            self.buffered -= part.mem.len();
-            if part.count as usize > self.cap && depth < MAX_SPLIT_DEPTH {
+            self.buffered -= part.mem.bytes();
+            if part.bytes > self.cap && depth < MAX_SPLIT_DEPTH {
                 self.split(part, depth, group)?;
             } else {
-                let mut records = self.load(part)?;
-                records.sort_unstable_by_key(|h| (h.key, h.flags));
-                for g in records.chunk_by(|a, b| a.key == b.key) {
-                    group(g);
-                }
+                self.load(part)?.group_by_edge(group);
             }
         }
         Ok(())
@@ -305,11 +422,11 @@ impl HalfEdgeTable {
         group: &mut dyn FnMut(&[HalfEdge]),
     ) -> Result<()> {
         self.stats.splits += 1;
-        let budget = (self.cap as u64 * 3 / 2) * HALF_EDGE_BYTES;
+        let budget = self.cap * 3 / 2;
         let salt = mix(self.salt ^ (0x5eed + u64::from(depth)));
-        // Twice the partitions the count asks for: the split must leave room.
+        // Twice the partitions the size asks for: the split must leave room.
         let mut sub = HalfEdgeTable::with_salt(
-            part.count.saturating_mul(2),
+            part.bytes.saturating_mul(2),
             budget,
             self.temp_dir.as_deref(),
             salt,
@@ -319,7 +436,7 @@ impl HalfEdgeTable {
                 sub.push(h)?;
             }
         }
-        for h in part.mem {
+        for h in part.mem.iter() {
             sub.push(h)?;
         }
         sub.process_level(depth + 1, group)?;
@@ -328,21 +445,21 @@ impl HalfEdgeTable {
         Ok(())
     }
 
-    /// All records of a partition in one vector.
-    fn load(&self, part: Partition) -> Result<Vec<HalfEdge>> {
-        let mut records = Vec::new();
-        records
-            .try_reserve_exact(part.count as usize)
-            .map_err(|_| {
-                Error::Other(format!(
-                    "cannot hold {} mesh half-edges in memory; give FINDSHARP a larger memory budget",
-                    part.count
-                ))
-            })?;
+    /// All records of a partition in memory.
+    fn load(&self, part: Partition) -> Result<Records> {
+        let mut records = part.mem;
+        let more = (part.count as usize).saturating_sub(records.len());
+        records.plain.try_reserve(more).map_err(|_| {
+            Error::Other(format!(
+                "cannot hold {} mesh half-edges in memory; give FINDSHARP a larger memory budget",
+                part.count
+            ))
+        })?;
         for b in &part.blocks {
-            records.extend(self.read_block(b)?);
+            for h in self.read_block(b)? {
+                records.push(h);
+            }
         }
-        records.extend(part.mem);
         Ok(records)
     }
 
@@ -452,5 +569,10 @@ mod tests {
         assert_eq!(g_big, g_small);
         assert!(g_big.iter().all(|g| g.len() == 2 && g[0].key == g[1].key));
         assert_eq!(s_small.half_edges, all.len() as u64);
+        // Each group is what was pushed for its pair (normals kept), in
+        // (key, flags) order.
+        let mut want = all.clone();
+        want.sort_by_key(|h| (h.key, h.flags));
+        assert_eq!(g_big.concat(), want);
     }
 }
