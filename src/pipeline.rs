@@ -881,7 +881,6 @@ struct Pass1<'a> {
     active: BitPlane,
     /// The lazy RELIABLEGRAD mask of the gradient slice being computed.
     mask_bits: BitPlane,
-    mask: Vec<bool>,
     next_grad: usize,
     next_slab: usize,
     loaded: usize,
@@ -963,7 +962,6 @@ impl<'a> Pass1<'a> {
                 .collect(),
             active: plane(),
             mask_bits: plane(),
-            mask: vec![false; n],
             next_grad: 0,
             next_slab: 0,
             loaded: 0,
@@ -1077,13 +1075,9 @@ impl<'a> Pass1<'a> {
                 self.mask_bits.or_with(map);
             }
         }
-        let any = self.mask_bits.any();
-        if any {
-            self.mask_bits.to_bools(&mut self.mask);
-        }
         // Marching cubes needs no gradients.
-        let any = any && self.params.method != Method::Mc;
-        let mask = &self.mask;
+        let any = self.mask_bits.any() && self.params.method != Method::Mc;
+        let mask = &self.mask_bits;
         let stats = &mut self.report.gradients;
         let scalars = &self.scalars;
         let result: Result<()> = match &mut self.source {

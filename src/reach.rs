@@ -193,6 +193,17 @@ impl BitPlane {
         }
     }
 
+    /// The plane of `nx × ny` bits whose bit (x, y) is `bits[x + nx·y]`.
+    pub fn from_bools(nx: usize, ny: usize, bits: &[bool]) -> Self {
+        debug_assert_eq!(bits.len(), nx * ny);
+        let mut p = BitPlane::new(nx, ny);
+        for (k, _) in bits.iter().enumerate().filter(|(_, &b)| b) {
+            let (x, y) = (k % nx.max(1), k / nx.max(1));
+            p.bits[y * p.words + x / 64] |= 1 << (x % 64);
+        }
+        p
+    }
+
     /// Writes the plane as one bool per bit (x fastest) into `out`.
     pub fn to_bools(&self, out: &mut [bool]) {
         debug_assert_eq!(out.len(), self.nx * self.ny);
@@ -359,6 +370,7 @@ mod tests {
         let [nx, ny] = p.dims();
         let mut v = vec![false; nx * ny];
         p.to_bools(&mut v);
+        assert_eq!(BitPlane::from_bools(nx, ny, &v).bits, p.bits);
         v
     }
 

@@ -291,14 +291,14 @@ pub(crate) fn simd_available() -> bool {
 /// A one-shot convenience around [`GradientStage`]: it computes the three
 /// central-difference slices it needs from scratch (and starts its threads).
 /// Sliding along z, keep one `GradientStage` instead so that each of them is
-/// computed once. `mask` (nx·ny, x fastest) restricts the work to the
-/// vertices marked true; the others are set to zero and not counted.
+/// computed once. `mask` (nx × ny bits) restricts the work to the vertices
+/// whose bit is set; the others are set to zero and not counted.
 pub fn gradient_slice(
     window: &SliceWindow<f32>,
     grid: &Grid,
     params: &GradParams,
     z: usize,
-    mask: Option<&[bool]>,
+    mask: Option<&crate::reach::BitPlane>,
     threads: usize,
     out: &mut [[f32; 3]],
 ) -> Result<GradStats> {

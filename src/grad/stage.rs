@@ -20,6 +20,7 @@ use super::central::{central_at, central_rows, to_world};
 use super::scalar_test::{scalar_test, ScalarRule, ScalarScratch};
 use super::{GradOutcome, GradParams, GradStats, GradientMode};
 use crate::error::{Error, Result};
+use crate::reach::BitPlane;
 use crate::volume::{Grid, SliceWindow};
 use rayon::prelude::*;
 use rayon::ThreadPool;
@@ -272,31 +273,31 @@ impl GradientStage {
     /// units, zero where rejected) and adds its counts to `stats`.
     ///
     /// `window` must hold [`GradientStage::needed_slices`]. With `mask`
-    /// (nx·ny) only vertices marked true are computed (and counted); the others
-    /// are set to zero. The result is bit-identical for every thread count and
+    /// (nx × ny bits) only vertices whose bit is set are computed (and
+    /// counted); the others are set to zero. The result is bit-identical for every thread count and
     /// to [`super::reliable_gradient_at`].
     pub fn compute_slice(
         &mut self,
         window: &SliceWindow<f32>,
         z: usize,
-        mask: Option<&[bool]>,
+        mask: Option<&BitPlane>,
         out: &mut [[f32; 3]],
         stats: &mut GradStats,
     ) -> Result<()> {
         let n = self.grid.slice_len();
         check_window(window, &self.grid, z, self.consts.reach)?;
-        if out.len() != n || mask.is_some_and(|m| m.len() != n) {
+        let [nx, ny, _] = self.grid.dims;
+        if out.len() != n || mask.is_some_and(|m| m.dims() != [nx, ny]) {
             return Err(Error::Other(format!(
                 "gradient slice buffers must hold {n} entries (out {}, mask {:?})",
                 out.len(),
-                mask.map(|m| m.len())
+                mask.map(|m| m.dims())
             )));
         }
         if n == 0 {
             return Ok(());
         }
         let (slots, fresh) = self.prepare_ring(window, z)?;
-        let [nx, ny, _] = self.grid.dims;
         // Slice z+1's central differences, if new, are computed by the row
         // chunks themselves (row j needs only row j of them): one parallel
         // pass per slice instead of two.
@@ -469,7 +470,7 @@ struct SliceCtx<'a> {
     zeros: &'a [f32],
     scalars: Scalars<'a>,
     consts: &'a Consts,
-    mask: Option<&'a [bool]>,
+    mask: Option<&'a BitPlane>,
     nx: usize,
     ny: usize,
 }
@@ -491,8 +492,10 @@ impl SliceCtx<'_> {
         let (c, block) = (self.consts, self.scalars.block());
         for (dj, out_row) in out.chunks_mut(nx).enumerate() {
             let j = j0 + dj;
-            let mask = self.mask.map(|m| &m[j * nx..(j + 1) * nx]);
-            let selected = mask.map_or(nx, |m| m.iter().filter(|&&b| b).count());
+            let mask = self.mask.map(|m| m.row(j));
+            let selected = mask.map_or(nx, |m| {
+                m.iter().map(|w| w.count_ones() as usize).sum::<usize>()
+            });
             if selected == 0 {
                 out_row.fill([0.0; 3]);
                 continue;
@@ -503,11 +506,7 @@ impl SliceCtx<'_> {
             if c.mode == GradientMode::Reliable && whole_row {
                 agree_counts_row(here, vertical, &c.angle, &mut counts);
             }
-            for (i, o) in out_row.iter_mut().enumerate() {
-                if mask.is_some_and(|m| !m[i]) {
-                    *o = [0.0; 3];
-                    continue;
-                }
+            let mut vertex = |i: usize| {
                 let g = [here.x[i], here.y[i], here.z[i]];
                 let agreeing = |gv: [f64; 3], n2: f64| {
                     if whole_row {
@@ -521,8 +520,27 @@ impl SliceCtx<'_> {
                     scalar_test(block, site, gv, n2, &c.scalar, &mut scratch)
                 };
                 let outcome = decide(g, agreeing, predicting, c);
-                *o = output(g, outcome, c);
                 stats.record(outcome);
+                output(g, outcome, c)
+            };
+            match mask {
+                // Only the masked vertices; the others are zero.
+                Some(words) => {
+                    out_row.fill([0.0; 3]);
+                    for (w, &word) in words.iter().enumerate() {
+                        let mut bits = word;
+                        while bits != 0 {
+                            let i = 64 * w + bits.trailing_zeros() as usize;
+                            bits &= bits - 1;
+                            out_row[i] = vertex(i);
+                        }
+                    }
+                }
+                None => {
+                    for (i, o) in out_row.iter_mut().enumerate() {
+                        *o = vertex(i);
+                    }
+                }
             }
         }
         stats

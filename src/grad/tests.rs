@@ -5,6 +5,7 @@ use super::block::{Cube, Scalars};
 use super::central::central_at;
 use super::scalar_test::{scalar_test, scalar_test_brute, ScalarRule, ScalarScratch};
 use super::*;
+use crate::reach::BitPlane;
 use proptest::prelude::*;
 
 /// A window holding every slice of the field `f(i, j, k)` on `grid`.
@@ -30,9 +31,12 @@ fn all_slices(
     let mut stage = GradientStage::new(*grid, *params, threads).unwrap();
     let mut out = vec![[0.0f32; 3]; n * grid.dims[2]];
     let mut stats = GradStats::default();
+    let [nx, ny, _] = grid.dims;
     for (z, chunk) in out.chunks_mut(n).enumerate() {
-        let m = mask.map(|m| &m[z * n..(z + 1) * n]);
-        stage.compute_slice(w, z, m, chunk, &mut stats).unwrap();
+        let m = mask.map(|m| BitPlane::from_bools(nx, ny, &m[z * n..(z + 1) * n]));
+        stage
+            .compute_slice(w, z, m.as_ref(), chunk, &mut stats)
+            .unwrap();
     }
     (out, stats)
 }
@@ -669,7 +673,7 @@ fn bad_calls_are_errors_not_panics() {
         .compute_slice(&w, 1, None, &mut out[..5], &mut stats)
         .is_err());
     assert!(stage
-        .compute_slice(&w, 1, Some(&[true; 3]), &mut out, &mut stats)
+        .compute_slice(&w, 1, Some(&BitPlane::new(3, 1)), &mut out, &mut stats)
         .is_err());
     assert!(reliable_gradient_at(&w, &grid, [6, 0, 0], &p).is_err());
     assert!(reliable_gradient_at(&w, &grid, [0, 0, 3], &p).is_err());
