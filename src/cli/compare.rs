@@ -106,6 +106,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
         let mut finder = SharpEdgeFinder::new(SharpEdgeParams {
             sharp_angle_deg: args.sharp_angle,
             selective,
+            threads: params.threads,
             ..SharpEdgeParams::default()
         })?;
         let mut src = args.input.open()?;

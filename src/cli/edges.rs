@@ -57,6 +57,7 @@ pub fn run(args: EdgesArgs) -> Result<()> {
     }
     let params = SharpEdgeParams {
         memory_budget: args.memory_mib.saturating_mul(1 << 20),
+        threads: crease::pipeline::default_threads(),
         ..args.sharp.params(reader.has_sharp(), args.temp_dir.clone())
     };
     let graph = find_sharp_edges_in_ply(&mut reader, &params)?;

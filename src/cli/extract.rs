@@ -151,6 +151,7 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         .map(|p| {
             SharpEdgeFinder::new(SharpEdgeParams {
                 memory_budget: edge_budget(p.memory_budget, params.memory_limit, windows),
+                threads: params.threads,
                 ..p
             })
             .and_then(BackgroundFinder::spawn)

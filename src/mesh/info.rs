@@ -189,6 +189,7 @@ impl MeshInspector {
             expected_triangles.saturating_mul(3 * PLAIN_BYTES),
             table_budget,
             dir,
+            1,
         ));
         self.vertices = Some(store);
         Ok(())

@@ -74,6 +74,10 @@ pub struct SharpEdgeParams {
     /// Where the spill files go (the system temporary directory when `None`).
     #[serde(skip)]
     pub temp_dir: Option<PathBuf>,
+    /// Threads for the normals of triangle batches and the edge-table
+    /// partitions (the graph is the same for any count).
+    #[serde(skip)]
+    pub threads: usize,
 }
 
 impl Default for SharpEdgeParams {
@@ -83,6 +87,7 @@ impl Default for SharpEdgeParams {
             selective: true,
             memory_budget: DEFAULT_MEMORY_BUDGET,
             temp_dir: None,
+            threads: 1,
         }
     }
 }
@@ -122,10 +127,20 @@ pub struct MeshEdgeStats {
     pub partitions: u64,
     /// Oversized partitions split again.
     pub partition_splits: u64,
-    /// Compressed bytes the edge table spilled to disk.
+    /// Bytes the edge table spilled to disk (scratch files, removed at the end).
     pub spilled_bytes: u64,
     /// True if the vertex positions were held in RAM (else memory-mapped).
     pub vertices_in_ram: bool,
+}
+
+impl MeshEdgeStats {
+    /// Adds the edge counts [`classify_edge`] makes (one partition's).
+    fn add_edge_counts(&mut self, o: &MeshEdgeStats) {
+        self.edges += o.edges;
+        self.boundary_edges += o.boundary_edges;
+        self.non_manifold_edges += o.non_manifold_edges;
+        self.inconsistent_edges += o.inconsistent_edges;
+    }
 }
 
 /// Degree counts of a sharp-edge graph (paper Section 9, Tables 4 and 5).
@@ -293,6 +308,7 @@ impl SharpEdgeFinder {
             expected_triangles.saturating_mul(3 * per_half_edge),
             table_budget,
             self.params.temp_dir.as_deref(),
+            self.params.threads,
         ));
         self.vertices = Some(store);
         self.n_vertices = n_vertices;
@@ -315,42 +331,71 @@ impl SharpEdgeFinder {
     pub fn add_triangle(&mut self, t: [u32; 3]) -> Result<()> {
         let store = self.vertices.as_mut().ok_or_else(not_started)?;
         store.seal()?;
+        let prepared = prepare_triangle(store, t, self.params.selective);
+        self.apply(prepared)
+    }
+
+    /// Adds the next triangles, in order: the same as [`Self::add_triangle`]
+    /// on each, with their normals and half-edges computed on the finder's
+    /// threads (only the table pushes stay serial).
+    pub fn add_triangles(&mut self, ts: &[[u32; 3]]) -> Result<()> {
+        let threads = self.params.threads.max(1);
+        if threads == 1 || ts.len() < 2 * PARALLEL_TRIANGLES {
+            return ts.iter().try_for_each(|&t| self.add_triangle(t));
+        }
+        let store = self.vertices.as_mut().ok_or_else(not_started)?;
+        store.seal()?;
+        let store = &*store;
+        let selective = self.params.selective;
+        let chunk = ts.len().div_ceil(threads).max(PARALLEL_TRIANGLES);
+        let prepared: Vec<Vec<PreparedTriangle>> = std::thread::scope(|scope| {
+            let workers: Vec<_> = ts
+                .chunks(chunk)
+                .map(|part| {
+                    scope.spawn(move || {
+                        part.iter()
+                            .map(|&t| prepare_triangle(store, t, selective))
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            workers
+                .into_iter()
+                .map(|w| w.join().unwrap_or_default())
+                .collect()
+        });
+        if prepared.iter().map(Vec::len).sum::<usize>() != ts.len() {
+            return Err(Error::Other("a FINDSHARP worker panicked".into()));
+        }
+        prepared
+            .into_iter()
+            .flatten()
+            .try_for_each(|p| self.apply(p))
+    }
+
+    /// Counts a prepared triangle and files its half-edges.
+    fn apply(&mut self, p: PreparedTriangle) -> Result<()> {
         let table = self.table.as_mut().ok_or_else(not_started)?;
         let index = self.stats.triangles;
         self.stats.triangles += 1;
-        let mut corner = [([0f32; 3], 0u8); 3];
-        for (c, &i) in corner.iter_mut().zip(&t) {
-            *c = store.get(i).ok_or_else(|| {
-                Error::Other(format!(
-                    "FINDSHARP: triangle {index} refers to vertex {i}, but the mesh has {} vertices",
-                    store.len()
-                ))
-            })?;
-        }
-        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
-            self.stats.degenerate_triangles += 1;
-            return Ok(());
-        }
-        let normal = face_normal([corner[0].0, corner[1].0, corner[2].0]);
-        if normal.is_none() {
-            self.stats.degenerate_triangles += 1;
-        }
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            let sharp_ends = corner[k].1 >= 1 && corner[(k + 1) % 3].1 >= 1;
-            let candidate = normal.is_some() && (!self.params.selective || sharp_ends);
-            let (lo, hi) = (a.min(b), a.max(b));
-            let mut flags = if a < b { FLAG_FORWARD } else { 0 };
-            if candidate {
-                flags |= FLAG_NORMAL;
+        match p {
+            PreparedTriangle::Missing(i) => {
+                let n = self.vertices.as_ref().map_or(0, VertexStore::len);
+                Err(Error::Other(format!(
+                    "FINDSHARP: triangle {index} refers to vertex {i}, but the mesh has {n} vertices"
+                )))
             }
-            table.push(HalfEdge {
-                key: (u64::from(lo) << 32) | u64::from(hi),
-                normal: normal.unwrap_or([0.0; 3]),
-                flags,
-            })?;
+            PreparedTriangle::Repeated => {
+                self.stats.degenerate_triangles += 1;
+                Ok(())
+            }
+            PreparedTriangle::Edges { half, normal } => {
+                if !normal {
+                    self.stats.degenerate_triangles += 1;
+                }
+                half.into_iter().try_for_each(|h| table.push(h))
+            }
         }
-        Ok(())
     }
 
     /// Ends the mesh: groups the edge table, keeps the sharp edges and builds
@@ -372,9 +417,15 @@ impl SharpEdgeFinder {
         }
         self.stats.vertices = store.len();
         let limit = self.params.sharp_angle_deg;
+        let (parts, t) = table.process_parallel(
+            || (MeshEdgeStats::default(), Vec::new()),
+            |(stats, sharp), g| classify_edge(g, limit, stats, sharp),
+        )?;
         let mut sharp = Vec::new();
-        let stats = &mut self.stats;
-        let t = table.process(&mut |g| classify_edge(g, limit, stats, &mut sharp))?;
+        for (s, edges) in parts {
+            self.stats.add_edge_counts(&s);
+            sharp.extend(edges);
+        }
         self.stats.partitions = t.partitions;
         self.stats.partition_splits = t.splits;
         self.stats.spilled_bytes = t.spilled_bytes;
@@ -385,6 +436,55 @@ impl SharpEdgeFinder {
     /// The graph built by [`MeshSink::finish`], once.
     pub fn take_graph(&mut self) -> Option<SharpGraph> {
         self.graph.take()
+    }
+}
+
+/// Triangles below which a batch is not worth the finder's threads.
+const PARALLEL_TRIANGLES: usize = 1024;
+
+/// One triangle, ready for the edge table.
+enum PreparedTriangle {
+    /// A corner names a vertex the mesh does not have.
+    Missing(u32),
+    /// A repeated vertex: degenerate, no edges.
+    Repeated,
+    /// Its three half-edges; `normal`: the face has one (non-zero area).
+    Edges { half: [HalfEdge; 3], normal: bool },
+}
+
+/// The half-edges of triangle `t` (a pure function of the sealed vertex
+/// store, so any thread may compute it). In SELECTIVEFINDSHARP only edges
+/// between two sharp vertices carry the face normal.
+fn prepare_triangle(store: &VertexStore, t: [u32; 3], selective: bool) -> PreparedTriangle {
+    let mut corner = [([0f32; 3], 0u8); 3];
+    for (c, &i) in corner.iter_mut().zip(&t) {
+        match store.get(i) {
+            Some(v) => *c = v,
+            None => return PreparedTriangle::Missing(i),
+        }
+    }
+    if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+        return PreparedTriangle::Repeated;
+    }
+    let normal = face_normal([corner[0].0, corner[1].0, corner[2].0]);
+    let half = std::array::from_fn(|k| {
+        let (a, b) = (t[k], t[(k + 1) % 3]);
+        let sharp_ends = corner[k].1 >= 1 && corner[(k + 1) % 3].1 >= 1;
+        let candidate = normal.is_some() && (!selective || sharp_ends);
+        let (lo, hi) = (a.min(b), a.max(b));
+        let mut flags = if a < b { FLAG_FORWARD } else { 0 };
+        if candidate {
+            flags |= FLAG_NORMAL;
+        }
+        HalfEdge {
+            key: (u64::from(lo) << 32) | u64::from(hi),
+            normal: normal.unwrap_or([0.0; 3]),
+            flags,
+        }
+    });
+    PreparedTriangle::Edges {
+        half,
+        normal: normal.is_some(),
     }
 }
 
@@ -426,6 +526,19 @@ impl MeshSink for SharpEdgeFinder {
     }
 }
 
+impl SharpEdgeFinder {
+    /// [`MeshSink::triangle`] for a batch: the announced count is checked
+    /// first, then the batch goes through [`Self::add_triangles`].
+    fn triangles(&mut self, ts: &[[u32; 3]]) -> Result<()> {
+        let after = self.stats.triangles + ts.len() as u64;
+        if self.announced_triangles.is_some_and(|n| after > n) {
+            // The error comes at the first triangle too many, as one by one.
+            return ts.iter().try_for_each(|&t| self.triangle(t));
+        }
+        self.add_triangles(ts)
+    }
+}
+
 /// FINDSHARP / SELECTIVEFINDSHARP on a PLY file read as a stream (`crease
 /// edges`). `params.selective` is used as given: without a `sharp` property all
 /// classes read as 0, so the caller should choose FINDSHARP then.
@@ -438,9 +551,15 @@ pub fn find_sharp_edges_in_ply<R: BufRead>(
     while let Some(v) = reader.next_vertex()? {
         f.add_vertex(v.pos, v.sharp)?;
     }
+    let mut batch = Vec::with_capacity(BATCH_ITEMS);
     while let Some(t) = reader.next_triangle()? {
-        f.add_triangle(t)?;
+        batch.push(t);
+        if batch.len() == BATCH_ITEMS {
+            f.add_triangles(&batch)?;
+            batch.clear();
+        }
     }
+    f.add_triangles(&batch)?;
     f.finish_graph()
 }
 
@@ -521,11 +640,7 @@ impl BackgroundFinder {
                                 finder.vertex(p, c)?;
                             }
                         }
-                        FinderBatch::Triangles(ts) => {
-                            for t in ts {
-                                finder.triangle(t)?;
-                            }
-                        }
+                        FinderBatch::Triangles(ts) => finder.triangles(&ts)?,
                         FinderBatch::Finish => finder.finish()?,
                     }
                 }
@@ -933,6 +1048,84 @@ mod tests {
         assert_eq!(g.degrees().deg3, 1);
         assert_eq!(g.degrees().deg1, 3);
     }
+    #[test]
+    fn threads_and_batches_give_the_graph_of_one_by_one() {
+        // A folded 64 x 64 height field (a ridge along x = 32, its vertices
+        // sharp), with a few repeated-vertex and zero-area triangles.
+        let n = 64u32;
+        let verts: Vec<[f32; 3]> = (0..n * n)
+            .map(|k| {
+                let (x, y) = ((k % n) as f32, (k / n) as f32);
+                [x, y, -(x - 32.0).abs()]
+            })
+            .collect();
+        let mut tris = Vec::new();
+        for y in 0..n - 1 {
+            for x in 0..n - 1 {
+                let v = y * n + x;
+                tris.push([v, v + 1, v + n + 1]);
+                tris.push([v, v + n + 1, v + n]);
+            }
+        }
+        tris.extend([[0, 0, 1], [0, 1, 2]]);
+        let build = |threads: usize, batched: bool| {
+            let mut f = SharpEdgeFinder::new(SharpEdgeParams {
+                threads,
+                memory_budget: 64 << 10,
+                ..SharpEdgeParams::default()
+            })
+            .unwrap();
+            f.start(verts.len() as u64, tris.len() as u64).unwrap();
+            for (k, &v) in verts.iter().enumerate() {
+                f.add_vertex(v, u8::from(k as u32 % n == 32)).unwrap();
+            }
+            if batched {
+                f.add_triangles(&tris).unwrap();
+            } else {
+                for &t in &tris {
+                    f.add_triangle(t).unwrap();
+                }
+            }
+            f.finish_graph().unwrap()
+        };
+        let one = build(1, false);
+        assert_eq!(one.edges.len(), n as usize - 1, "the ridge");
+        assert_eq!(one.mesh.degenerate_triangles, 2);
+        for threads in [1, 2, 3] {
+            let g = build(threads, true);
+            assert_eq!(g.edges, one.edges, "{threads} threads");
+            assert_eq!(
+                (
+                    g.mesh.edges,
+                    g.mesh.boundary_edges,
+                    g.mesh.degenerate_triangles
+                ),
+                (
+                    one.mesh.edges,
+                    one.mesh.boundary_edges,
+                    one.mesh.degenerate_triangles
+                )
+            );
+        }
+        // A bad index is reported for the triangle that has it.
+        let mut f = SharpEdgeFinder::new(SharpEdgeParams {
+            threads: 2,
+            ..SharpEdgeParams::default()
+        })
+        .unwrap();
+        f.start(verts.len() as u64, tris.len() as u64).unwrap();
+        for &v in &verts {
+            f.add_vertex(v, 0).unwrap();
+        }
+        let mut bad = tris.clone();
+        bad[3000][1] = 99_999;
+        let err = f.add_triangles(&bad).unwrap_err().to_string();
+        assert!(
+            err.contains("triangle 3000 refers to vertex 99999"),
+            "{err}"
+        );
+    }
+
     #[test]
     fn the_background_finder_gives_the_same_graph_and_its_errors() {
         let (verts, tris) = hinge(60.0);

@@ -1,12 +1,12 @@
 //! The edge table of FINDSHARP in bounded memory: half-edges hash-partitioned by
-//! their vertex pair, spilled to disk as zstd blocks, then each partition sorted
+//! their vertex pair, spilled to disk as blocks, then each partition sorted
 //! and grouped in RAM.
 //!
 //! ```text
 //!  triangle (a,b,c) ──▶ 3 half-edges {lo, hi, forward?, normal?}
 //!        │  partition = splitmix64(lo·2³² + hi ⊕ salt) mod P
 //!        ▼
-//!  per-partition buffer ──(full, and memory is short)──▶ zstd block appended to
+//!  per-partition buffer ──(full, and memory is short)──▶ block appended to    
 //!        │                                               one scratch file
 //!        ▼  after the last triangle, partition by partition:
 //!  blocks + buffer ──▶ 2 Vecs ──sort──▶ merged: groups of equal (lo, hi) = mesh edges
@@ -51,8 +51,6 @@ pub(crate) const NORMAL_BYTES: u64 = std::mem::size_of::<NormalEdge>() as u64;
 /// memory regardless (only a pathological mesh, one edge shared by millions of
 /// faces, gets there).
 pub(crate) const MAX_SPLIT_DEPTH: u32 = 4;
-/// zstd level of the spilled blocks.
-const ZSTD_LEVEL: i32 = 1;
 /// Largest number of records in one spilled block.
 const MAX_BLOCK_RECORDS: usize = 8192;
 /// Smallest number of records in one spilled block.
@@ -155,8 +153,7 @@ fn mix(mut x: u64) -> u64 {
 #[derive(Clone, Copy, Debug)]
 struct BlockRef {
     offset: u64,
-    stored: u32,
-    raw: u32,
+    len: u32,
 }
 
 /// A half-edge with a normal, in memory: its packed key and the normal.
@@ -251,7 +248,6 @@ struct Partition {
 struct Spill {
     file: ScratchFile,
     end: u64,
-    compressor: zstd::bulk::Compressor<'static>,
     raw: Vec<u8>,
 }
 
@@ -262,7 +258,7 @@ pub(crate) struct TableStats {
     pub partitions: u64,
     /// Oversized partitions split again.
     pub splits: u64,
-    /// Compressed bytes written to scratch files (all levels).
+    /// Bytes written to scratch files (all levels).
     pub spilled_bytes: u64,
     /// Half-edges received.
     pub half_edges: u64,
@@ -271,6 +267,8 @@ pub(crate) struct TableStats {
 /// The half-edge table: push every half-edge, then [`process`](Self::process).
 pub(crate) struct HalfEdgeTable {
     salt: u64,
+    /// Partitions processed at once.
+    threads: usize,
     parts: Vec<Partition>,
     /// Most bytes one partition may take in memory when processed.
     cap: u64,
@@ -285,15 +283,29 @@ pub(crate) struct HalfEdgeTable {
 
 impl HalfEdgeTable {
     /// A table for about `expected_bytes` of half-edges ([`PLAIN_BYTES`] or
-    /// [`NORMAL_BYTES`] each) in `budget` bytes of memory.
-    pub(crate) fn new(expected_bytes: u64, budget: u64, temp_dir: Option<&Path>) -> Self {
-        Self::with_salt(expected_bytes, budget, temp_dir, 0)
+    /// [`NORMAL_BYTES`] each) in `budget` bytes of memory, whose partitions
+    /// are processed `threads` at a time
+    /// ([`HalfEdgeTable::process_parallel`]).
+    pub(crate) fn new(
+        expected_bytes: u64,
+        budget: u64,
+        temp_dir: Option<&Path>,
+        threads: usize,
+    ) -> Self {
+        Self::with_salt(expected_bytes, budget, temp_dir, 0, threads)
     }
 
-    fn with_salt(expected: u64, budget: u64, temp_dir: Option<&Path>, salt: u64) -> Self {
-        // One partition of `cap` bytes is resident while being sorted, next to
-        // at most cap/2 + P·block buffered bytes of the others: ≈ 1.5·cap in all.
-        let cap = (budget * 2 / 3).max(64 * NORMAL_BYTES);
+    fn with_salt(
+        expected: u64,
+        budget: u64,
+        temp_dir: Option<&Path>,
+        salt: u64,
+        threads: usize,
+    ) -> Self {
+        // T partitions of `cap` bytes are resident while being sorted, next to
+        // at most cap/2 + P·block buffered bytes of the others: ≈ (T + ½)·cap.
+        let threads = threads.max(1);
+        let cap = (budget * 2 / (2 * threads as u64 + 1)).max(64 * NORMAL_BYTES);
         let p = usize::try_from(expected.div_ceil(cap).max(1)).unwrap_or(usize::MAX);
         let block = (cap / (2 * p as u64)).clamp(
             MIN_BLOCK_RECORDS as u64 * PLAIN_BYTES,
@@ -301,6 +313,7 @@ impl HalfEdgeTable {
         );
         HalfEdgeTable {
             salt,
+            threads,
             parts: (0..p).map(|_| Partition::default()).collect(),
             cap,
             block,
@@ -346,19 +359,18 @@ impl HalfEdgeTable {
         Ok(())
     }
 
-    /// Writes partition `p`'s buffer as one compressed block.
+    /// Writes partition `p`'s buffer as one block. Blocks are not compressed:
+    /// the pushes that spill are FINDSHARP's serial step, and zstd there
+    /// (level 1) was a third of its time for half the bytes.
     fn flush(&mut self, p: usize) -> Result<()> {
         if self.parts[p].mem.is_empty() {
             return Ok(());
         }
         if self.spill.is_none() {
             let file = ScratchFile::create(self.temp_dir.as_deref(), "edge-table")?;
-            let compressor =
-                zstd::bulk::Compressor::new(ZSTD_LEVEL).map_err(|e| Error::io(file.path(), e))?;
             self.spill = Some(Spill {
                 file,
                 end: 0,
-                compressor,
                 raw: Vec::new(),
             });
         }
@@ -371,21 +383,16 @@ impl HalfEdgeTable {
         for h in part.mem.iter() {
             h.encode(&mut spill.raw);
         }
-        let path = spill.file.path().to_path_buf();
-        let data = spill
-            .compressor
-            .compress(&spill.raw)
-            .map_err(|e| Error::io(&path, e))?;
+        let data = &spill.raw;
         spill
             .file
             .file()
-            .write_all_at(&data, spill.end)
-            .map_err(|e| Error::io(&path, e))?;
+            .write_all_at(data, spill.end)
+            .map_err(|e| Error::io(spill.file.path(), e))?;
         let too_big = |_| internal("spilled block larger than 4 GiB");
         part.blocks.push(BlockRef {
             offset: spill.end,
-            stored: u32::try_from(data.len()).map_err(too_big)?,
-            raw: u32::try_from(spill.raw.len()).map_err(too_big)?,
+            len: u32::try_from(data.len()).map_err(too_big)?,
         });
         spill.end += data.len() as u64;
         self.stats.spilled_bytes += data.len() as u64;
@@ -401,36 +408,135 @@ impl HalfEdgeTable {
         Ok(self.stats)
     }
 
-    fn process_level(&mut self, depth: u32, group: &mut dyn FnMut(&[HalfEdge])) -> Result<()> {
-        for p in 0..self.parts.len() {
-            let part = std::mem::take(&mut self.parts[p]);
-            self.buffered -= part.mem.bytes();
-            if part.bytes > self.cap && depth < MAX_SPLIT_DEPTH {
-                self.split(part, depth, group)?;
-            } else {
-                self.load(part)?.group_by_edge(group);
-            }
+    /// [`HalfEdgeTable::process`] with the partitions spread over the
+    /// `threads` the table was made for: `init` makes one accumulator per
+    /// partition, `group` adds a group to it; the accumulators come back in
+    /// partition order, so what the caller merges from them in that order
+    /// does not depend on the thread count.
+    pub(crate) fn process_parallel<R: Send>(
+        mut self,
+        init: impl Fn() -> R + Sync,
+        group: impl Fn(&mut R, &[HalfEdge]) + Sync,
+    ) -> Result<(Vec<R>, TableStats)> {
+        let parts = std::mem::take(&mut self.parts);
+        let threads = self.threads.clamp(1, parts.len().max(1));
+        let mut shares: Vec<Vec<(usize, Partition)>> = (0..threads).map(|_| Vec::new()).collect();
+        for (i, part) in parts.into_iter().enumerate() {
+            shares[i % threads].push((i, part));
         }
+        let this = &self.processor();
+        let (init, group) = (&init, &group);
+        let run = move |share: Vec<(usize, Partition)>| -> Result<Vec<(usize, R, TableStats)>> {
+            share
+                .into_iter()
+                .map(|(i, part)| {
+                    let mut acc = init();
+                    let st = this.partition(part, 0, &mut |g| group(&mut acc, g))?;
+                    Ok((i, acc, st))
+                })
+                .collect()
+        };
+        let done: Vec<Result<Vec<(usize, R, TableStats)>>> = if threads == 1 {
+            shares.into_iter().map(run).collect()
+        } else {
+            std::thread::scope(|scope| {
+                let workers: Vec<_> = shares
+                    .into_iter()
+                    .map(|share| scope.spawn(move || run(share)))
+                    .collect();
+                workers
+                    .into_iter()
+                    .map(|w| {
+                        w.join()
+                            .unwrap_or_else(|_| Err(internal("a FINDSHARP worker panicked")))
+                    })
+                    .collect()
+            })
+        };
+        let mut out: Vec<(usize, R, TableStats)> = Vec::new();
+        for d in done {
+            out.extend(d?);
+        }
+        out.sort_by_key(|(i, ..)| *i);
+        let mut stats = self.stats;
+        let accs = out
+            .into_iter()
+            .map(|(_, acc, st)| {
+                stats.add_splits(&st);
+                acc
+            })
+            .collect();
+        Ok((accs, stats))
+    }
+
+    fn process_level(&mut self, depth: u32, group: &mut dyn FnMut(&[HalfEdge])) -> Result<()> {
+        let parts = std::mem::take(&mut self.parts);
+        self.buffered = 0;
+        let this = self.processor();
+        let mut stats = TableStats::default();
+        for part in parts {
+            stats.add_splits(&this.partition(part, depth, group)?);
+        }
+        self.stats.add_splits(&stats);
         Ok(())
+    }
+
+    /// What processing a partition reads: shareable between threads (the
+    /// spill file is read with positioned reads).
+    fn processor(&self) -> Processor<'_> {
+        Processor {
+            spill: self.spill.as_ref().map(|s| &s.file),
+            cap: self.cap,
+            salt: self.salt,
+            temp_dir: self.temp_dir.as_deref(),
+        }
+    }
+}
+
+/// The read-only part of a [`HalfEdgeTable`] that processes its partitions.
+struct Processor<'a> {
+    spill: Option<&'a ScratchFile>,
+    cap: u64,
+    salt: u64,
+    temp_dir: Option<&'a Path>,
+}
+
+impl TableStats {
+    /// Adds the split counts and spilled bytes of a partition's processing.
+    fn add_splits(&mut self, other: &TableStats) {
+        self.splits += other.splits;
+        self.spilled_bytes += other.spilled_bytes;
+    }
+}
+
+impl Processor<'_> {
+    /// Groups one partition (split again first if oversized); returns the
+    /// splits and spilled bytes that took.
+    fn partition(
+        &self,
+        part: Partition,
+        depth: u32,
+        group: &mut dyn FnMut(&[HalfEdge]),
+    ) -> Result<TableStats> {
+        if part.bytes > self.cap && depth < MAX_SPLIT_DEPTH {
+            return self.split(part, depth, group);
+        }
+        self.load(part)?.group_by_edge(group);
+        Ok(TableStats::default())
     }
 
     /// Re-partitions an oversized partition with a new salt and processes it.
     fn split(
-        &mut self,
+        &self,
         part: Partition,
         depth: u32,
         group: &mut dyn FnMut(&[HalfEdge]),
-    ) -> Result<()> {
-        self.stats.splits += 1;
+    ) -> Result<TableStats> {
         let budget = self.cap * 3 / 2;
         let salt = mix(self.salt ^ (0x5eed + u64::from(depth)));
         // Twice the partitions the size asks for: the split must leave room.
-        let mut sub = HalfEdgeTable::with_salt(
-            part.bytes.saturating_mul(2),
-            budget,
-            self.temp_dir.as_deref(),
-            salt,
-        );
+        let mut sub =
+            HalfEdgeTable::with_salt(part.bytes.saturating_mul(2), budget, self.temp_dir, salt, 1);
         for b in &part.blocks {
             for h in self.read_block(b)? {
                 sub.push(h)?;
@@ -440,9 +546,11 @@ impl HalfEdgeTable {
             sub.push(h)?;
         }
         sub.process_level(depth + 1, group)?;
-        self.stats.splits += sub.stats.splits;
-        self.stats.spilled_bytes += sub.stats.spilled_bytes;
-        Ok(())
+        Ok(TableStats {
+            splits: 1 + sub.stats.splits,
+            spilled_bytes: sub.stats.spilled_bytes,
+            ..TableStats::default()
+        })
     }
 
     /// All records of a partition in memory.
@@ -467,17 +575,13 @@ impl HalfEdgeTable {
     fn read_block(&self, b: &BlockRef) -> Result<Vec<HalfEdge>> {
         let spill = self
             .spill
-            .as_ref()
             .ok_or_else(|| internal("block without spill file"))?;
-        let path = spill.file.path();
-        let mut stored = vec![0u8; b.stored as usize];
+        let path = spill.path();
+        let mut raw = vec![0u8; b.len as usize];
         spill
-            .file
             .file()
-            .read_exact_at(&mut stored, b.offset)
+            .read_exact_at(&mut raw, b.offset)
             .map_err(|e| Error::io(path, e))?;
-        let raw =
-            zstd::bulk::decompress(&stored, b.raw as usize).map_err(|e| Error::io(path, e))?;
         let mut out = Vec::with_capacity(raw.len() / 8);
         let mut at = 0;
         while at < raw.len() {
@@ -537,6 +641,33 @@ mod tests {
     }
 
     #[test]
+    fn partitions_on_threads_give_the_groups_of_one_thread() {
+        for budget in [1 << 30, 6_000] {
+            let mut one = HalfEdgeTable::new(100, budget, None, 1);
+            let mut three = HalfEdgeTable::new(100, budget, None, 3);
+            fill(&mut one, 50);
+            fill(&mut three, 50);
+            let (g_one, s_one) = collect(one);
+            let (accs, s_three) = three
+                .process_parallel(Vec::new, |acc: &mut Vec<Vec<HalfEdge>>, g| {
+                    acc.push(g.to_vec())
+                })
+                .unwrap();
+            let mut g_three = accs.concat();
+            g_three.sort_by_key(|g| g[0].key);
+            assert_eq!(g_three, g_one, "budget {budget}");
+            assert_eq!(s_three.half_edges, s_one.half_edges);
+            assert_eq!(accs.len() as u64, s_three.partitions);
+            if budget < 1 << 20 {
+                assert!(
+                    s_three.splits > 0 && s_three.spilled_bytes > 0,
+                    "{s_three:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn encoding_round_trips() {
         for k in 0..6 {
             let mut h = half(7, (1 << 31) - 1, k);
@@ -555,8 +686,8 @@ mod tests {
 
     #[test]
     fn tiny_budget_spills_and_splits_but_groups_are_the_same() {
-        let mut big = HalfEdgeTable::new(10_000, 1 << 30, None);
-        let mut small = HalfEdgeTable::new(100, 2_000, None);
+        let mut big = HalfEdgeTable::new(10_000, 1 << 30, None, 1);
+        let mut small = HalfEdgeTable::new(100, 2_000, None, 1);
         let all = fill(&mut big, 60);
         fill(&mut small, 60);
         let (g_big, s_big) = collect(big);
