@@ -659,7 +659,7 @@ mod tests {
                     p
                 })
                 .collect();
-            for z in 0..dims[2] - 1 {
+            for (z, expected) in want.iter().enumerate() {
                 while w.next_z() <= (z + 2).min(dims[2] - 1) {
                     let k = w.next_z();
                     w.push(&data[k * len..(k + 1) * len]);
@@ -670,7 +670,7 @@ mod tests {
                 });
                 let mut out = SlabDmc::default();
                 ex.extract_classified(&w, &given, z, &mut out).unwrap();
-                assert_eq!(out, want[z], "dims {dims:?} slab {z}");
+                assert_eq!(&out, expected, "dims {dims:?} slab {z}");
             }
             assert!(want.iter().any(|o| !o.cubes.is_empty()));
         }
