@@ -32,7 +32,7 @@ use crate::sharp::select::{
 };
 use crate::sharp::{
     row_bits_from_values, CubeVertex, GradientSet, GridSamples, PositionParams, Positioner,
-    RowBits, SlicePlanes,
+    RowBits, SlicePlanes, VertexFacts,
 };
 use crate::volume::{Grid, SliceSource, SliceWindow, VolumeWriter};
 use rayon::prelude::*;
@@ -891,6 +891,8 @@ struct Pass1<'a> {
     /// `next_dmc` holds slab `dmc.z + 1`.
     next_ready: bool,
     positioners: Vec<Positioner>,
+    /// One crossing cache per worker thread (see [`VertexFacts`]).
+    facts: Vec<std::sync::Mutex<VertexFacts>>,
     /// Marching cubes edge-id maps (x, y edges of two slices, z edges), lazily.
     mc: Vec<Vec<u64>>,
     /// The worker pool of gradients, positions and the final pass (None with
@@ -970,6 +972,7 @@ impl<'a> Pass1<'a> {
             next_dmc: SlabDmc::default(),
             next_ready: false,
             positioners: vec![positioner; chunks],
+            facts: (0..threads).map(|_| Default::default()).collect(),
             mc: Vec::new(),
             pool,
             records: Records {
@@ -1260,6 +1263,7 @@ impl<'a> Pass1<'a> {
         let dc = self.params.method == Method::Dc;
         let cubes = &self.dmc.cubes;
         let (results, positioners) = (&mut self.results, &mut self.positioners);
+        let facts = &self.facts;
         let (extractor, scalars, next) = (&mut self.extractor, &self.scalars, &mut self.next_dmc);
         let planes = planes_around(&self.above, c + 1);
         let mut extract_next = || -> Result<()> {
@@ -1279,14 +1283,14 @@ impl<'a> Pass1<'a> {
         let (placed, (extracted, written)) = match self.pool.as_ref() {
             Some(pool) if cubes.len() >= 64 => pool.install(|| {
                 rayon::join(
-                    || position_chunks(cubes, &samples, results, positioners, dc, true),
+                    || position_chunks(cubes, &samples, results, positioners, facts, dc, true),
                     || rayon::join(extract_next, write_pending),
                 )
             }),
             _ => {
                 let written = write_pending();
                 (
-                    position_chunks(cubes, &samples, results, positioners, dc, false),
+                    position_chunks(cubes, &samples, results, positioners, facts, dc, false),
                     (extract_next(), written),
                 )
             }
@@ -1503,6 +1507,7 @@ fn position_chunks(
     samples: &WindowSamples<'_>,
     results: &mut [Vec<CubeVertex>],
     positioners: &mut [Positioner],
+    facts: &[std::sync::Mutex<VertexFacts>],
     dc: bool,
     parallel: bool,
 ) -> Result<()> {
@@ -1510,6 +1515,11 @@ fn position_chunks(
                 chunk: &[crate::dmc::ActiveCube],
                 out: &mut Vec<CubeVertex>|
      -> Result<()> {
+        // This worker's cache (only this thread locks it).
+        let slot = rayon::current_thread_index().unwrap_or(0) % facts.len().max(1);
+        let mut guard = facts
+            .get(slot)
+            .map(|f| f.lock().unwrap_or_else(|e| e.into_inner()));
         for cube in chunk {
             let idx = [
                 cube.cube[0] as i64,
@@ -1517,7 +1527,7 @@ fn position_chunks(
                 cube.cube[2] as i64,
             ];
             if cube.patches == 1 || dc {
-                out.push(pos.position(samples, idx)?);
+                out.push(pos.position_with(samples, idx, guard.as_deref_mut())?);
             } else {
                 let patches = cube.case.patches();
                 for p in 0..cube.patches as usize {

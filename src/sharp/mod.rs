@@ -35,7 +35,9 @@ mod bench;
 #[cfg(test)]
 mod tests;
 
-pub use neighbourhood::{GradientSelector, SelectedGradient, SelectionStats, MAX_MERGE_SUBGRID};
+pub use neighbourhood::{
+    GradientSelector, SelectedGradient, SelectionStats, VertexFacts, MAX_MERGE_SUBGRID,
+};
 pub use position::{CubeVertex, Fallback, Positioner, VertexClass};
 pub use samples::ArraySamples;
 

@@ -120,6 +120,123 @@ fn same_smooth_piece(g: [f32; 3], gu: [f32; 3]) -> bool {
     d >= COS_20 * p.sqrt()
 }
 
+/// (row step, x step, axis, grid step) of the six neighbours of a subgrid
+/// vertex, in the order [`GradientSelector`] sums their crossings.
+const STEPS: [(isize, isize, usize, i64); 6] = [
+    (0, -1, 0, -1),
+    (0, 1, 0, 1),
+    (-1, 0, 1, -1),
+    (1, 0, 1, 1),
+    (-(PAD_W as isize), 0, 2, -1),
+    (PAD_W as isize, 0, 2, 1),
+];
+
+/// The crossing parameter t along the bipolar grid edge from v (scalar s,
+/// gradient g) to its neighbour u: `Some(None)` if u's known gradient puts
+/// it in another smooth piece, `None` if u cannot be read.
+fn edge_crossing<S: GridSamples + ?Sized>(
+    samples: &S,
+    (v, s, g): ([i64; 3], f32, [f32; 3]),
+    u: [i64; 3],
+    iso: f32,
+) -> Option<Option<f64>> {
+    debug_assert!(v.iter().zip(&u).map(|(a, b)| a.abs_diff(*b)).sum::<u64>() == 1);
+    let (su, gu) = (samples.scalar(u)?, samples.gradient(u)?);
+    if !same_smooth_piece(g, gu) {
+        return Some(None);
+    }
+    Some(Some(((iso - s) as f64 / (su - s) as f64).clamp(0.0, 1.0)))
+}
+
+/// Entries of a [`VertexFacts`] cache (a power of two).
+const FACT_ENTRIES: usize = 2048;
+
+/// A cache of what [`GradientSelector`] learns about a vertex that does not
+/// depend on the cube: which of its six grid edges give a crossing and the
+/// crossing parameter of each. Neighbouring cubes' subgrids share 7/8 of
+/// their vertices, so the pipeline keeps one per worker thread. Direct-mapped
+/// by vertex; an entry is only ever filled from the data, so the selections
+/// are the same with or without it — provided every selection that uses a
+/// cache reads the same volume (a new volume needs a new cache; a new
+/// isovalue clears it).
+#[derive(Clone, Debug)]
+pub struct VertexFacts {
+    iso: f32,
+    entries: Vec<FactEntry>,
+}
+
+/// One vertex's edges in a [`VertexFacts`].
+#[derive(Clone, Copy, Debug)]
+struct FactEntry {
+    vertex: [i64; 3],
+    /// Bit d: edge d (order of [`STEPS`]) is known.
+    known: u8,
+    /// Bit d: edge d gives a crossing, at `t[d]`.
+    crosses: u8,
+    t: [f64; 6],
+}
+
+const NO_ENTRY: FactEntry = FactEntry {
+    vertex: [i64::MIN; 3],
+    known: 0,
+    crosses: 0,
+    t: [0.0; 6],
+};
+
+impl FactEntry {
+    /// Edge d if known: `Some(t)` or `Some(None)` (no crossing).
+    fn get(&self, d: usize) -> Option<Option<f64>> {
+        (self.known >> d & 1 == 1).then(|| (self.crosses >> d & 1 == 1).then_some(self.t[d]))
+    }
+
+    fn set(&mut self, d: usize, t: Option<f64>) {
+        self.known |= 1 << d;
+        if let Some(t) = t {
+            self.crosses |= 1 << d;
+            self.t[d] = t;
+        }
+    }
+}
+
+impl Default for VertexFacts {
+    fn default() -> Self {
+        VertexFacts {
+            iso: f32::NAN,
+            entries: vec![NO_ENTRY; FACT_ENTRIES],
+        }
+    }
+}
+
+impl VertexFacts {
+    /// An empty cache.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Clears the cache if it was filled for another isovalue.
+    fn use_iso(&mut self, iso: f32) {
+        if self.iso.to_bits() != iso.to_bits() {
+            self.entries.fill(NO_ENTRY);
+            self.iso = iso;
+        }
+    }
+
+    /// The entry of vertex v, emptied first if it held another vertex.
+    fn entry(&mut self, v: [i64; 3]) -> &mut FactEntry {
+        let h = (v[0] as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ (v[1] as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+            ^ (v[2] as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
+        let e = &mut self.entries[(h >> 32) as usize & (FACT_ENTRIES - 1)];
+        if e.vertex != v {
+            *e = FactEntry {
+                vertex: v,
+                ..NO_ENTRY
+            };
+        }
+        e
+    }
+}
+
 /// What one selection saw, so tests and reports can tell which rule removed what.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SelectionStats {
@@ -227,13 +344,31 @@ impl GradientSelector {
         iso: f32,
         set: GradientSet,
     ) -> &[SelectedGradient] {
+        self.select_with(samples, grid, cube, iso, set, None)
+    }
+
+    /// [`GradientSelector::select`], reusing the crossing terms of vertices
+    /// that earlier cubes looked at from `facts` (which must only ever see
+    /// this volume; see [`VertexFacts`]). The result is the same.
+    pub fn select_with<S: GridSamples + ?Sized>(
+        &mut self,
+        samples: &S,
+        grid: &Grid,
+        cube: [i64; 3],
+        iso: f32,
+        set: GradientSet,
+        mut facts: Option<&mut VertexFacts>,
+    ) -> &[SelectedGradient] {
         self.selected.clear();
         self.stats = SelectionStats::default();
         if cube.iter().any(|c| c.unsigned_abs() > 1 << 40) {
             return &self.selected;
         }
+        if let Some(f) = facts.as_deref_mut() {
+            f.use_iso(iso);
+        }
         match set {
-            GradientSet::Extended => self.select_extended(samples, grid, cube, iso),
+            GradientSet::Extended => self.select_extended(samples, grid, cube, iso, facts),
             GradientSet::CubeCorners => self.select_corners(samples, cube),
         }
         self.stats.selected = self.selected.len() as u16;
@@ -267,6 +402,7 @@ impl GradientSelector {
         grid: &Grid,
         cube: [i64; 3],
         iso: f32,
+        mut facts: Option<&mut VertexFacts>,
     ) {
         let base = cube.map(|c| c + self.lo);
         self.load(samples, base, iso);
@@ -292,7 +428,8 @@ impl GradientSelector {
                         continue;
                     };
                     if boxed.meets_plane(v, s, g, iso) {
-                        let crossing = self.crossing(samples, grid, r, x, v, (s, g), iso);
+                        let entry = facts.as_deref_mut().map(|f| f.entry(v));
+                        let crossing = self.crossing(samples, grid, (r, x, v), (s, g), iso, entry);
                         self.selected.push(SelectedGradient {
                             vertex: v,
                             scalar: s,
@@ -311,50 +448,44 @@ impl GradientSelector {
     /// The mean isovalue crossing of the bipolar edges from subgrid vertex
     /// (x, row r) = grid vertex `v` to its on-grid subgrid neighbours, skipping
     /// edges into a different smooth piece (a known gradient > 20° away).
-    #[allow(clippy::too_many_arguments)]
+    /// Which of v's edges qualify and where they cross depend only on the
+    /// data, so `facts` (v's entry in a [`VertexFacts`]) keeps them for the
+    /// next cube; only "inside this subgrid" is decided per cube.
     fn crossing<S: GridSamples + ?Sized>(
         &self,
         samples: &S,
         grid: &Grid,
-        r: usize,
-        x: usize,
-        v: [i64; 3],
+        (r, x, v): (usize, usize, [i64; 3]),
         (s, g): (f32, [f32; 3]),
         iso: f32,
+        mut facts: Option<&mut FactEntry>,
     ) -> Option<[f64; 3]> {
-        let m = &*self.masks;
-        let above = !is_below(s, iso);
         let pv = grid.world(v.map(|c| c as f64));
         let mut sum = [0.0f64; 3];
         let mut count = 0u32;
-        // (row, x) of the six neighbours, with the axis and step they lie along.
-        let steps: [(isize, isize, usize, i64); 6] = [
-            (0, -1, 0, -1),
-            (0, 1, 0, 1),
-            (-1, 0, 1, -1),
-            (1, 0, 1, 1),
-            (-(PAD_W as isize), 0, 2, -1),
-            (PAD_W as isize, 0, 2, 1),
-        ];
-        for (dr, dx, axis, step) in steps {
-            let (nr, nx) = (r as isize + dr, x as isize + dx);
-            if nx < 0 || nx as usize >= self.n {
-                continue;
-            }
-            let (nr, nx) = (nr as usize, nx as usize);
-            // Bipolar: on the grid, on the other side (by the masks).
-            if m.on_grid[nr] & (1 << nx) == 0 || (m.below[nr] >> nx & 1 == 1) != above {
-                continue;
-            }
+        let mut edges = self.bipolar_edges(r, x, is_below(s, iso));
+        while edges != 0 {
+            let d = edges.trailing_zeros() as usize;
+            edges &= edges - 1;
+            let (_, _, axis, step) = STEPS[d];
             let mut u = v;
             u[axis] += step;
-            let (Some(su), Some(gu)) = (samples.scalar(u), samples.gradient(u)) else {
+            let known = facts.as_deref().and_then(|f| f.get(d));
+            let t = match known {
+                Some(t) => t,
+                None => {
+                    let Some(t) = edge_crossing(samples, (v, s, g), u, iso) else {
+                        continue;
+                    };
+                    if let Some(f) = facts.as_deref_mut() {
+                        f.set(d, t);
+                    }
+                    t
+                }
+            };
+            let Some(t) = t else {
                 continue;
             };
-            if !same_smooth_piece(g, gu) {
-                continue;
-            }
-            let t = ((iso - s) as f64 / (su - s) as f64).clamp(0.0, 1.0);
             let pu = grid.world(u.map(|c| c as f64));
             for k in 0..3 {
                 sum[k] += pv[k] + t * (pu[k] - pv[k]);
@@ -362,6 +493,24 @@ impl GradientSelector {
             count += 1;
         }
         (count > 0).then(|| sum.map(|c| c / count as f64))
+    }
+
+    /// Bit d (order of [`STEPS`]) set iff the neighbour of subgrid vertex
+    /// (x, row r) in direction d lies in the subgrid, on the grid and on the
+    /// other side of the isovalue from it (`below`: the vertex is below).
+    /// Rows outside the subgrid are padding (all clear) and bits from x = n
+    /// on are clear, so only x − 1 < 0 needs a test.
+    fn bipolar_edges(&self, r: usize, x: usize, below: bool) -> u32 {
+        let m = &*self.masks;
+        let other = |row: usize, at: usize| {
+            (m.on_grid[row] >> at) & ((m.below[row] >> at) ^ u32::from(below)) & 1
+        };
+        let left = if x > 0 { other(r, x - 1) } else { 0 };
+        left | other(r, x + 1) << 1
+            | other(r - 1, x) << 2
+            | other(r + 1, x) << 3
+            | other(r - PAD_W, x) << 4
+            | other(r + PAD_W, x) << 5
     }
 
     /// Reads the row masks of the subgrid whose first vertex is `base` (one

@@ -33,7 +33,9 @@
 //! without any chosen gradient is x0 with k = 0, smooth, and never a selection
 //! candidate (the authors' code leaves k undefined there, reference-notes §7.2).
 
-use super::neighbourhood::{is_below, GradientSelector, SelectedGradient, SelectionStats};
+use super::neighbourhood::{
+    is_below, GradientSelector, SelectedGradient, SelectionStats, VertexFacts,
+};
 use super::{GradientSet, GridSamples, PlaneOffset, PositionParams};
 use crate::dmc::{CORNER_OFFSETS, EDGE_AXIS, EDGE_CORNERS};
 use crate::error::{Error, Result};
@@ -188,12 +190,23 @@ impl Positioner {
         samples: &S,
         cube: [i64; 3],
     ) -> Result<CubeVertex> {
+        self.position_with(samples, cube, None)
+    }
+
+    /// [`Positioner::position`] with a [`VertexFacts`] cache that only ever
+    /// serves this volume (the same result, less work for neighbouring cubes).
+    pub fn position_with<S: GridSamples + ?Sized>(
+        &mut self,
+        samples: &S,
+        cube: [i64; 3],
+        facts: Option<&mut VertexFacts>,
+    ) -> Result<CubeVertex> {
         let corners = self.corner_values(samples, cube)?;
         let x0 = self.crossing_centroid_of(cube, &corners, &ALL_EDGES)?;
         let set = self.params.gradient_set;
         let chosen = self
             .selector
-            .select(samples, &self.grid, cube, self.iso, set);
+            .select_with(samples, &self.grid, cube, self.iso, set, facts);
         // The dual contouring baseline keeps the paper's vertex planes: it is the
         // reference the comparison of paper Table 5 is made against.
         let offset = match set {

@@ -648,3 +648,67 @@ fn bit_parallel_selection_matches_the_definition() {
         assert_eq!(slow, want);
     }
 }
+
+#[test]
+fn vertex_facts_give_the_same_selection_cube_after_cube() {
+    let mut rng = Lcg(0xfac7);
+    let dims = [12usize, 11, 10];
+    let grid = Grid::new(dims, [1.0, 0.7, 1.5]);
+    let nv = dims.iter().product::<usize>();
+    let scalars: Vec<f32> = (0..nv)
+        .map(|k| {
+            if k % 97 == 5 {
+                f32::NAN
+            } else {
+                (rng.next() * 2.0 - 1.0) as f32
+            }
+        })
+        .collect();
+    let grads: Vec<[f32; 3]> = (0..nv)
+        .map(|_| {
+            if rng.next() < 0.5 {
+                [0.0; 3]
+            } else {
+                [0; 3].map(|_| (rng.next() * 2.0 - 1.0) as f32)
+            }
+        })
+        .collect();
+    let s = ArraySamples::new(dims, scalars, grads).unwrap();
+    let mut facts = VertexFacts::new();
+    let (mut plain, mut cached) = (
+        GradientSelector::new(8).unwrap(),
+        GradientSelector::new(8).unwrap(),
+    );
+    let mut crossings = 0;
+    // Two isovalues through one cache: the second must not see the first's.
+    for iso in [0.0f32, 0.3] {
+        for z in 0..dims[2] as i64 - 1 {
+            for y in 0..dims[1] as i64 - 1 {
+                for x in 0..dims[0] as i64 - 1 {
+                    let c = [x, y, z];
+                    let want = plain
+                        .select(&s, &grid, c, iso, GradientSet::Extended)
+                        .to_vec();
+                    let got = cached.select_with(
+                        &s,
+                        &grid,
+                        c,
+                        iso,
+                        GradientSet::Extended,
+                        Some(&mut facts),
+                    );
+                    // Bit patterns: a NaN scalar gives NaN crossings.
+                    let bits = |gs: &[SelectedGradient]| -> Vec<_> {
+                        gs.iter()
+                            .map(|g| (g.vertex, g.crossing.map(|p| p.map(f64::to_bits))))
+                            .collect()
+                    };
+                    assert_eq!(got.len(), want.len());
+                    assert_eq!(bits(got), bits(&want), "cube {c:?} iso {iso}");
+                    crossings += want.iter().filter(|g| g.crossing.is_some()).count();
+                }
+            }
+        }
+    }
+    assert!(crossings > 1000, "{crossings}");
+}
