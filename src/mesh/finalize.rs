@@ -376,69 +376,129 @@ fn triangulate_all(
     stats: &mut FinalStats,
     pool: Option<&rayon::ThreadPool>,
 ) -> Result<VecDeque<u64>> {
-    use rayon::prelude::*;
     let mut window = VertexWindow::default();
     let n = store.n_slabs();
+    let mut writer = BatchWriter {
+        n,
+        spool,
+        stats,
+        pending: VecDeque::new(),
+        written: VecDeque::new(),
+        same: SameVertexTriangles::default(),
+        caps: CapFlips::default(),
+        pockets: Pockets::default(),
+    };
+    // Batch k + 1 is triangulated (in parallel) while batch k is filtered
+    // and written: the same steps in the same order, overlapped.
+    let batches: Vec<usize> = (0..n).step_by(BATCH_SLABS).collect();
     let mut parts: Vec<Result<SlabTriangles>> = Vec::new();
-    // Triangulated slabs not yet written: slab z is written once slabs up to
-    // z + PAIR_REACH are known (and those before z − PAIR_REACH forgotten).
-    let mut pending: VecDeque<SlabTriangles> = VecDeque::new();
-    let mut written: VecDeque<SlabTriangles> = VecDeque::new();
-    let mut same = SameVertexTriangles::default();
-    let mut caps = CapFlips::default();
-    let mut pockets = Pockets::default();
-    for z0 in (0..n).step_by(BATCH_SLABS) {
+    let mut next: Vec<Result<SlabTriangles>> = Vec::new();
+    if let Some(&z0) = batches.first() {
+        triangulate_batch(store, map, &mut window, z0, pool, &mut parts)?;
+    }
+    for (k, &z0) in batches.iter().enumerate() {
         let z1 = (z0 + BATCH_SLABS).min(n);
-        window.advance(store, z0, z1 - 1)?;
-        let one = |z: usize| triangulate_slab(store, z, map, &window);
-        match pool {
-            Some(p) => p.install(|| {
-                (z0..z1)
-                    .into_par_iter()
-                    .map(one)
-                    .collect_into_vec(&mut parts)
-            }),
-            None => {
-                parts.clear();
-                parts.extend((z0..z1).map(one));
+        let ahead = batches.get(k + 1).copied();
+        let mut triangulate_next = || -> Result<()> {
+            match ahead {
+                Some(a) => triangulate_batch(store, map, &mut window, a, pool, &mut next),
+                None => Ok(()),
             }
+        };
+        let (written, ahead_done) = match pool {
+            Some(p) if ahead.is_some() => {
+                p.install(|| rayon::join(|| writer.write_batch(&mut parts, z1), triangulate_next))
+            }
+            _ => (writer.write_batch(&mut parts, z1), triangulate_next()),
+        };
+        written?;
+        ahead_done?;
+        std::mem::swap(&mut parts, &mut next);
+    }
+    writer.stats.cap_flips = writer.caps.count;
+    writer.stats.pockets_closed = writer.pockets.count;
+    Ok(sorted_marks(std::mem::take(&mut writer.caps.marks)))
+}
+
+/// Triangulates the batch of slabs from `z0` into `parts` (in parallel when
+/// there is a pool), after sliding `window` to what its quads reach.
+fn triangulate_batch(
+    store: &ChunkStore,
+    map: &MergeMap,
+    window: &mut VertexWindow,
+    z0: usize,
+    pool: Option<&rayon::ThreadPool>,
+    parts: &mut Vec<Result<SlabTriangles>>,
+) -> Result<()> {
+    use rayon::prelude::*;
+    let z1 = (z0 + BATCH_SLABS).min(store.n_slabs());
+    window.advance(store, z0, z1 - 1)?;
+    let window = &*window;
+    let one = |z: usize| triangulate_slab(store, z, map, window);
+    match pool {
+        Some(p) => p.install(|| (z0..z1).into_par_iter().map(one).collect_into_vec(parts)),
+        None => {
+            parts.clear();
+            parts.extend((z0..z1).map(one));
         }
+    }
+    Ok(())
+}
+
+/// The serial half of the final sweep: triangulated slabs in, repaired,
+/// filtered and spooled in slab order.
+struct BatchWriter<'a> {
+    n: usize,
+    spool: &'a mut TriangleSpool,
+    stats: &'a mut FinalStats,
+    /// Triangulated slabs not yet written: slab z is written once slabs up to
+    /// z + PAIR_REACH are known (and those before z − PAIR_REACH forgotten).
+    pending: VecDeque<SlabTriangles>,
+    written: VecDeque<SlabTriangles>,
+    same: SameVertexTriangles,
+    caps: CapFlips,
+    pockets: Pockets,
+}
+
+impl BatchWriter<'_> {
+    /// Takes the batch ending before slab `z1` and writes the slabs whose
+    /// window is now complete.
+    fn write_batch(&mut self, parts: &mut Vec<Result<SlabTriangles>>, z1: usize) -> Result<()> {
         for part in parts.drain(..) {
             let part = part?;
-            same.add(&part);
-            caps.add(&part);
-            pockets.add(&part);
-            pending.push_back(part);
+            self.same.add(&part);
+            self.caps.add(&part);
+            self.pockets.add(&part);
+            self.pending.push_back(part);
         }
-        // The slabs written now: those whose window is complete.
-        let ready = pending
+        let n = self.n;
+        let ready = self
+            .pending
             .iter()
             .take_while(|p| p.z + PAIR_REACH < z1 || z1 == n)
             .count();
         if ready == 0 {
-            continue;
+            return Ok(());
         }
-        let zs = pending[0].z..=pending[ready - 1].z;
+        let zs = self.pending[0].z..=self.pending[ready - 1].z;
         let mut repairs = Repairs {
-            same: &mut same,
-            caps: &mut caps,
-            pockets: &mut pockets,
+            same: &mut self.same,
+            caps: &mut self.caps,
+            pockets: &mut self.pockets,
         };
-        repairs.forget_before(*zs.start(), &mut written);
-        repairs.close_pockets(&zs, &mut pending);
-        repairs.flip_caps(zs, &mut pending, &written);
+        repairs.forget_before(*zs.start(), &mut self.written);
+        repairs.close_pockets(&zs, &mut self.pending);
+        repairs.flip_caps(zs, &mut self.pending, &self.written);
         for _ in 0..ready {
-            let Some(part) = pending.pop_front() else {
+            let Some(part) = self.pending.pop_front() else {
                 break;
             };
-            repairs.forget_before(part.z, &mut written);
-            write_slab_triangles(&part, repairs.same, spool, stats)?;
-            written.push_back(part);
+            repairs.forget_before(part.z, &mut self.written);
+            write_slab_triangles(&part, repairs.same, self.spool, self.stats)?;
+            self.written.push_back(part);
         }
+        Ok(())
     }
-    stats.cap_flips = caps.count;
-    stats.pockets_closed = pockets.count;
-    Ok(sorted_marks(std::mem::take(&mut caps.marks)))
 }
 
 /// The window's bookkeeping of the repairs made before slabs are written.
