@@ -26,6 +26,8 @@ use crate::error::{Error, Result};
 use std::collections::{HashMap, VecDeque};
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 
+/// Bytes buffered between the triangle records and their zstd stream.
+const SPOOL_BUFFER: usize = 1 << 16;
 /// zstd level of the temporary triangle stream.
 const TRIANGLE_ZSTD_LEVEL: i32 = 1;
 /// Slabs on either side of z whose vertices a quad of slab z may reach after
@@ -797,7 +799,9 @@ impl VertexWindow {
 /// The temporary zstd stream of compact triangles (12 bytes each, little endian).
 struct TriangleSpool {
     file: ScratchFile,
-    encoder: Option<zstd::Encoder<'static, BufWriter<std::fs::File>>>,
+    /// Buffered in front of zstd as well as behind it: a 12-byte write or
+    /// read straight on the stream costs a zstd call per triangle.
+    encoder: Option<BufWriter<zstd::Encoder<'static, BufWriter<std::fs::File>>>>,
 }
 
 impl TriangleSpool {
@@ -814,7 +818,7 @@ impl TriangleSpool {
         .map_err(|e| Error::io(file.path(), e))?;
         Ok(TriangleSpool {
             file,
-            encoder: Some(encoder),
+            encoder: Some(BufWriter::with_capacity(SPOOL_BUFFER, encoder)),
         })
     }
 
@@ -836,13 +840,15 @@ impl TriangleSpool {
         let path = self.file.path().to_path_buf();
         let io = |e| Error::io(&path, e);
         let enc = self.encoder.take().ok_or_else(|| self.closed())?;
+        let enc = enc.into_inner().map_err(|e| io(e.into_error()))?;
         enc.finish()
             .map_err(io)?
             .into_inner()
             .map_err(|e| io(e.into_error()))?;
         let mut handle = self.file.file().try_clone().map_err(io)?;
         handle.seek(SeekFrom::Start(0)).map_err(io)?;
-        let mut dec = zstd::Decoder::new(BufReader::new(handle)).map_err(io)?;
+        let dec = zstd::Decoder::new(BufReader::new(handle)).map_err(io)?;
+        let mut dec = BufReader::with_capacity(SPOOL_BUFFER, dec);
         let mut rec = [0u8; 12];
         for _ in 0..n {
             dec.read_exact(&mut rec).map_err(io)?;
