@@ -754,7 +754,9 @@ pub fn extract(
     // Global selection (paper Section 5).
     let t_sel = Instant::now();
     let merge_map = if params.merge && params.method == Method::Mergesharp {
-        let selection = select(&table, grid.dims, &params.select);
+        let mut sp = params.select;
+        sp.corners.threads = params.threads.max(1);
+        let selection = select(&table, grid.dims, &sp);
         report.selection = selection.stats;
         report.mesh.selected = selection.selected.len() as u64;
         build_merge_map(&selection, &near, &grid)?

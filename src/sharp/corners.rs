@@ -33,6 +33,40 @@
 use super::select::{cube_key, SharpCandidate};
 use nalgebra::{Matrix3, Vector3};
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// Spatial buckets of candidate indices.
+type Buckets = HashMap<[i64; 3], Vec<usize>, BuildHasherDefault<BucketHasher>>;
+
+/// A multiply-rotate hash for the bucket keys: the index is looked up 27
+/// times per seed, and SipHash (the std default, built against adversarial
+/// keys, which these are not) was most of the lookup.
+#[derive(Default)]
+struct BucketHasher(u64);
+
+impl Hasher for BucketHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(23) ^ v).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    }
+
+    fn write_i64(&mut self, v: i64) {
+        self.write_u64(v as u64);
+    }
+
+    fn write_usize(&mut self, v: usize) {
+        self.write_u64(v as u64);
+    }
+}
 
 /// Tunables of corner completion (τ-space distances, in voxels).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -48,6 +82,9 @@ pub struct CornerParams {
     pub max_residual: f32,
     /// No completion within this distance of an existing corner candidate.
     pub clear_radius: f32,
+    /// Threads for the seeds' groups (the result is the same for any count).
+    #[serde(skip)]
+    pub threads: usize,
 }
 
 impl Default for CornerParams {
@@ -58,6 +95,7 @@ impl Default for CornerParams {
             min_angle_deg: 30.0,
             max_residual: 0.1,
             clear_radius: 4.0,
+            threads: 1,
         }
     }
 }
@@ -82,12 +120,7 @@ fn dist2(a: [f32; 3], b: [f32; 3]) -> f32 {
 }
 
 /// The candidates (indices) within `r` of `p`, ascending.
-fn within(
-    index: &HashMap<[i64; 3], Vec<usize>>,
-    cands: &[SharpCandidate],
-    p: [f32; 3],
-    r: f32,
-) -> Vec<usize> {
+fn within(index: &Buckets, cands: &[SharpCandidate], p: [f32; 3], r: f32) -> Vec<usize> {
     let b = bucket(p);
     let reach = (r / BUCKET).ceil() as i64;
     let mut out = Vec::new();
@@ -166,9 +199,9 @@ pub fn complete_corners(
     if !params.enabled {
         return CompletedCorners::default();
     }
-    let mut edges: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
-    let mut corners: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
-    let mut all: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+    let mut edges = Buckets::default();
+    let mut corners = Buckets::default();
+    let mut all = Buckets::default();
     for (i, c) in cands.iter().enumerate() {
         let b = bucket(c.unit_pos);
         all.entry(b).or_default().push(i);
@@ -180,31 +213,52 @@ pub fn complete_corners(
     }
     let cos_max = params.min_angle_deg.to_radians().cos();
     // (residual, seed cube key, point) of every group that makes a corner.
-    let mut found: Vec<(f32, u64, [f32; 3])> = Vec::new();
     let mut seeds: Vec<usize> = edges.values().flatten().copied().collect();
     seeds.sort_unstable();
-    for i in seeds {
+    // Each seed alone: contiguous runs of seeds on the threads, the results
+    // concatenated in seed order.
+    let corner_of = |i: usize| -> Option<(f32, u64, [f32; 3])> {
         let seed = &cands[i];
         let group = within(&edges, cands, seed.unit_pos, params.radius);
         if !spans_three_lines(group.iter().map(|&j| cands[j].edge_dir), cos_max) {
-            continue;
+            return None;
         }
         let lines: Vec<_> = group
             .iter()
             .map(|&j| (cands[j].unit_pos, cands[j].edge_dir))
             .collect();
-        let Some((q, rms)) = meeting_point(&lines) else {
-            continue;
-        };
+        let (q, rms) = meeting_point(&lines)?;
         let near_seed = dist2(q, seed.unit_pos) <= params.radius * params.radius;
         if !near_seed || rms > params.max_residual {
-            continue;
+            return None;
         }
         if !within(&corners, cands, q, params.clear_radius).is_empty() {
-            continue;
+            return None;
         }
-        found.push((rms, cube_key(seed.cube, dims), q));
-    }
+        Some((rms, cube_key(seed.cube, dims), q))
+    };
+    let run = |part: &[usize]| {
+        part.iter()
+            .filter_map(|&i| corner_of(i))
+            .collect::<Vec<_>>()
+    };
+    let threads = params.threads.clamp(1, seeds.len().div_ceil(256).max(1));
+    let mut found: Vec<(f32, u64, [f32; 3])> = if threads == 1 {
+        run(&seeds)
+    } else {
+        let per = seeds.len().div_ceil(threads);
+        std::thread::scope(|scope| {
+            let workers: Vec<_> = seeds
+                .chunks(per)
+                .map(|part| scope.spawn(move || run(part)))
+                .collect();
+            // A worker that panicked is a bug: fail loudly, not silently.
+            workers
+                .into_iter()
+                .flat_map(|w| w.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+                .collect()
+        })
+    };
     found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let mut kept: Vec<[f32; 3]> = Vec::new();
     let mut moved: Vec<(usize, [f32; 3])> = Vec::new();
@@ -224,7 +278,7 @@ pub fn complete_corners(
 /// The candidate (not already carrying a corner) whose cube centre is nearest
 /// `q` in L∞, ties by index.
 fn nearest_cube(
-    all: &HashMap<[i64; 3], Vec<usize>>,
+    all: &Buckets,
     cands: &[SharpCandidate],
     q: [f32; 3],
     r: f32,
@@ -281,6 +335,37 @@ mod tests {
         }
         // Carried by a chain's first vertex, two voxels out.
         assert!(dist2(cands[carrier].unit_pos, q) <= 4.0 + 1e-3);
+    }
+
+    #[test]
+    fn threads_find_the_same_corners() {
+        // Many corners (enough seeds for several threads), some chains close
+        // enough to compete.
+        let mut cands = Vec::new();
+        for k in 0..150 {
+            let at = [
+                3.0 + (k % 10) as f32 * 7.3,
+                3.0 + (k / 10 % 5) as f32 * 6.1,
+                3.0 + (k / 50) as f32 * 9.7,
+            ];
+            for mut c in three_chains(at, 2.0, 1.0) {
+                c.vertex = cands.len() as u64;
+                cands.push(c);
+            }
+        }
+        let one = complete_corners(&cands, [80, 40, 40], &CornerParams::default());
+        assert!(one.moved.len() > 100, "{}", one.moved.len());
+        for threads in [2, 3, 8] {
+            let p = CornerParams {
+                threads,
+                ..CornerParams::default()
+            };
+            assert_eq!(
+                complete_corners(&cands, [80, 40, 40], &p),
+                one,
+                "{threads} threads"
+            );
+        }
     }
 
     #[test]
