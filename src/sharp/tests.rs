@@ -602,6 +602,31 @@ fn reference_selection(
     out
 }
 
+/// Scalars uniform in [−1, 1) with 1 % NaN, gradients zero with probability
+/// `zero_share`, else uniform in [−1, 1)³.
+fn random_field(rng: &mut Lcg, dims: [usize; 3], zero_share: f64) -> ArraySamples {
+    let nv = dims.iter().product::<usize>();
+    let scalars: Vec<f32> = (0..nv)
+        .map(|_| {
+            if rng.next() < 0.01 {
+                f32::NAN
+            } else {
+                (rng.next() * 2.0 - 1.0) as f32
+            }
+        })
+        .collect();
+    let grads: Vec<[f32; 3]> = (0..nv)
+        .map(|_| {
+            if rng.next() < zero_share {
+                [0.0; 3]
+            } else {
+                [0; 3].map(|_| (rng.next() * 2.0 - 1.0) as f32)
+            }
+        })
+        .collect();
+    ArraySamples::new(dims, scalars, grads).unwrap()
+}
+
 #[test]
 fn bit_parallel_selection_matches_the_definition() {
     let mut rng = Lcg(0x5eed);
@@ -609,26 +634,7 @@ fn bit_parallel_selection_matches_the_definition() {
     let grid = Grid::new(dims, [1.0, 0.7, 1.5]);
     for case in 0..300 {
         let zero_share = 0.2 + 0.6 * rng.next();
-        let nv = dims.iter().product::<usize>();
-        let scalars: Vec<f32> = (0..nv)
-            .map(|_| {
-                if rng.next() < 0.01 {
-                    f32::NAN
-                } else {
-                    (rng.next() * 2.0 - 1.0) as f32
-                }
-            })
-            .collect();
-        let grads: Vec<[f32; 3]> = (0..nv)
-            .map(|_| {
-                if rng.next() < zero_share {
-                    [0.0; 3]
-                } else {
-                    [0; 3].map(|_| (rng.next() * 2.0 - 1.0) as f32)
-                }
-            })
-            .collect();
-        let s = ArraySamples::new(dims, scalars, grads).unwrap();
+        let s = random_field(&mut rng, dims, zero_share);
         let n = 2 + rng.below(9);
         let cube = [0, 1, 2].map(|d| rng.below(dims[d] - 1) as i64);
         let mut sel = GradientSelector::new(n).unwrap();
@@ -654,26 +660,7 @@ fn vertex_facts_give_the_same_selection_cube_after_cube() {
     let mut rng = Lcg(0xfac7);
     let dims = [12usize, 11, 10];
     let grid = Grid::new(dims, [1.0, 0.7, 1.5]);
-    let nv = dims.iter().product::<usize>();
-    let scalars: Vec<f32> = (0..nv)
-        .map(|k| {
-            if k % 97 == 5 {
-                f32::NAN
-            } else {
-                (rng.next() * 2.0 - 1.0) as f32
-            }
-        })
-        .collect();
-    let grads: Vec<[f32; 3]> = (0..nv)
-        .map(|_| {
-            if rng.next() < 0.5 {
-                [0.0; 3]
-            } else {
-                [0; 3].map(|_| (rng.next() * 2.0 - 1.0) as f32)
-            }
-        })
-        .collect();
-    let s = ArraySamples::new(dims, scalars, grads).unwrap();
+    let s = random_field(&mut rng, dims, 0.5);
     let mut facts = VertexFacts::new();
     let (mut plain, mut cached) = (
         GradientSelector::new(8).unwrap(),
