@@ -161,16 +161,14 @@ impl BitPlane {
         self.bits.fill(0);
         let w = self.words;
         let mut dilated = vec![0u64; w];
+        let mut scratch = Vec::new();
         let last = self.last_word_mask(self.nx);
         for cy in 0..cubes.ny {
             let src = cubes.row(cy);
             if src.iter().all(|&x| x == 0) {
                 continue;
             }
-            dilated.fill(0);
-            for d in lo..=hi {
-                or_shifted(&mut dilated, src, d);
-            }
+            dilate_row(&mut dilated, src, lo, hi, &mut scratch);
             if let Some(o) = dilated.last_mut() {
                 *o &= last;
             }
@@ -267,6 +265,65 @@ fn set_above_words(plane: &mut BitPlane, values: &[f32], iso: f32) {
             }
             *w = word;
         }
+    }
+}
+
+/// Sets `dst` to the OR of `src` shifted by every d in `lo ..= hi` (bits
+/// leaving the row dropped, as [`or_shifted`] does). For a range of at most
+/// 64 shifts of less than 64 bits each, by doubling on a row padded with one
+/// word each side: ⌈log₂ width⌉ shift-ORs instead of one per d.
+fn dilate_row(dst: &mut [u64], src: &[u64], lo: i64, hi: i64, scratch: &mut Vec<u64>) {
+    dst.fill(0);
+    let width = hi - lo + 1;
+    if width <= 0 {
+        return;
+    }
+    if width > 64 || lo.abs() > 63 || hi.abs() > 63 {
+        for d in lo..=hi {
+            or_shifted(dst, src, d);
+        }
+        return;
+    }
+    // Padded copy: word 0 and word n + 1 catch what moves off either end.
+    let n = src.len();
+    scratch.clear();
+    scratch.push(0);
+    scratch.extend_from_slice(src);
+    scratch.push(0);
+    // OR of shifts by 0 .. covered (exclusive), doubled until it spans width.
+    let mut covered = 1i64;
+    while covered < width {
+        let step = covered.min(width - covered) as u32;
+        // t |= t << step (towards higher bits), across words.
+        for i in (0..scratch.len()).rev() {
+            let carry = if i > 0 {
+                scratch[i - 1] >> (64 - step)
+            } else {
+                0
+            };
+            scratch[i] |= (scratch[i] << step) | carry;
+        }
+        covered += i64::from(step);
+    }
+    // dst = the padded row shifted by lo, its middle words.
+    let (words, bits) = (lo.div_euclid(64), lo.rem_euclid(64) as u32);
+    for (i, o) in dst.iter_mut().enumerate().take(n) {
+        // dst word i takes padded words i + 1 − words (low) and i − words.
+        let j = i as i64 + 1 - words;
+        let at = |k: i64| {
+            usize::try_from(k)
+                .ok()
+                .and_then(|k| scratch.get(k))
+                .copied()
+                .unwrap_or(0)
+        };
+        let low = at(j);
+        let high = if bits > 0 {
+            at(j - 1) >> (64 - bits)
+        } else {
+            0
+        };
+        *o = (low << bits) | high;
     }
 }
 
@@ -403,6 +460,43 @@ mod tests {
                         "{nx}x{ny} seed {seed} reach {lo}..{hi}"
                     );
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn dilation_by_doubling_equals_one_shift_per_offset() {
+        let mut x = 0x9e37_79b9_u64;
+        let mut scratch = Vec::new();
+        for words in [1usize, 2, 3, 9] {
+            let src: Vec<u64> = (0..words)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    x & x.rotate_left(17)
+                })
+                .collect();
+            for (lo, hi) in [
+                (-3, 4),
+                (0, 0),
+                (0, 1),
+                (-1, 1),
+                (-63, 0),
+                (0, 63),
+                (-40, 23),
+                (5, 9),
+                (-9, -5),
+                (-70, 70),
+                (2, 1),
+            ] {
+                let mut want = vec![0u64; words];
+                for d in lo..=hi {
+                    or_shifted(&mut want, &src, d);
+                }
+                let mut got = vec![u64::MAX; words];
+                dilate_row(&mut got, &src, lo, hi, &mut scratch);
+                assert_eq!(got, want, "{words} words, {lo}..={hi}");
             }
         }
     }
