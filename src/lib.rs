@@ -23,5 +23,6 @@ pub mod sharp;
 pub mod synth;
 pub mod sysinfo;
 pub mod volume;
+mod workers;
 
 pub use error::{Error, Result};

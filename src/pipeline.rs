@@ -34,6 +34,7 @@ use crate::sharp::{
     row_bits_from_values, CubeVertex, GradientSet, GridSamples, PositionParams, Positioner,
     RowBits, SlicePlanes, VertexFacts,
 };
+use crate::volume::stats::{finite_range, FiniteRange};
 use crate::volume::{Grid, SliceSource, SliceWindow, VolumeWriter};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -298,9 +299,8 @@ pub struct StageRss {
 /// Slices read by the reader thread, with the time spent reading.
 struct ReadSlice {
     data: Vec<f32>,
-    nan: u64,
-    min: f32,
-    max: f32,
+    /// Its finite range and count of non-finite samples.
+    range: FiniteRange,
     /// `data ≥ iso` as a bit plane, when the reader was asked to classify.
     above: Option<BitPlane>,
 }
@@ -329,7 +329,7 @@ fn with_reader<T>(
                 let r = src.next_slice(&mut buf);
                 busy += t0.elapsed();
                 let msg = r.map(|()| {
-                    let range = crate::volume::stats::finite_range(&buf);
+                    let range = finite_range(&buf);
                     let above = classify.map(|iso| {
                         let mut plane = BitPlane::new(nx, ny);
                         plane.set_above(&buf, iso);
@@ -337,9 +337,7 @@ fn with_reader<T>(
                     });
                     ReadSlice {
                         data: buf,
-                        nan: range.non_finite,
-                        min: range.min,
-                        max: range.max,
+                        range,
                         above,
                     }
                 });
@@ -717,9 +715,9 @@ pub fn extract(
     let ((), read) = with_reader(src, Some(params.iso), |next, give_back| {
         for t in 0..nz {
             let s = next()?;
-            pass.report.nan_voxels += s.nan;
-            if s.min <= s.max {
-                let (lo, hi) = (s.min as f64, s.max as f64);
+            pass.report.nan_voxels += s.range.non_finite;
+            if s.range.min <= s.range.max {
+                let (lo, hi) = (s.range.min as f64, s.range.max as f64);
                 pass.report.data_min = Some(pass.report.data_min.map_or(lo, |m| m.min(lo)));
                 pass.report.data_max = Some(pass.report.data_max.map_or(hi, |m| m.max(hi)));
             }

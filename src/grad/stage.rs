@@ -274,8 +274,8 @@ impl GradientStage {
     ///
     /// `window` must hold [`GradientStage::needed_slices`]. With `mask`
     /// (nx × ny bits) only vertices whose bit is set are computed (and
-    /// counted); the others are set to zero. The result is bit-identical for every thread count and
-    /// to [`super::reliable_gradient_at`].
+    /// counted); the others are set to zero. The result is bit-identical for
+    /// every thread count and to [`super::reliable_gradient_at`].
     pub fn compute_slice(
         &mut self,
         window: &SliceWindow<f32>,

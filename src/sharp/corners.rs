@@ -243,22 +243,12 @@ pub fn complete_corners(
             .collect::<Vec<_>>()
     };
     let threads = params.threads.clamp(1, seeds.len().div_ceil(256).max(1));
-    let mut found: Vec<(f32, u64, [f32; 3])> = if threads == 1 {
-        run(&seeds)
-    } else {
-        let per = seeds.len().div_ceil(threads);
-        std::thread::scope(|scope| {
-            let workers: Vec<_> = seeds
-                .chunks(per)
-                .map(|part| scope.spawn(move || run(part)))
-                .collect();
-            // A worker that panicked is a bug: fail loudly, not silently.
-            workers
-                .into_iter()
-                .flat_map(|w| w.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-                .collect()
-        })
-    };
+    let per = seeds.len().div_ceil(threads).max(1);
+    let mut found: Vec<(f32, u64, [f32; 3])> =
+        crate::workers::run_parts(seeds.chunks(per).collect(), run)
+            .into_iter()
+            .flatten()
+            .collect();
     found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let mut kept: Vec<[f32; 3]> = Vec::new();
     let mut moved: Vec<(usize, [f32; 3])> = Vec::new();

@@ -120,16 +120,10 @@ fn same_smooth_piece(g: [f32; 3], gu: [f32; 3]) -> bool {
     d >= COS_20 * p.sqrt()
 }
 
-/// (row step, x step, axis, grid step) of the six neighbours of a subgrid
-/// vertex, in the order [`GradientSelector`] sums their crossings.
-const STEPS: [(isize, isize, usize, i64); 6] = [
-    (0, -1, 0, -1),
-    (0, 1, 0, 1),
-    (-1, 0, 1, -1),
-    (1, 0, 1, 1),
-    (-(PAD_W as isize), 0, 2, -1),
-    (PAD_W as isize, 0, 2, 1),
-];
+/// (axis, grid step) of the six neighbours of a subgrid vertex, in the order
+/// [`GradientSelector`] sums their crossings (bit d of its bipolar-edge
+/// masks is neighbour d).
+const STEPS: [(usize, i64); 6] = [(0, -1), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1)];
 
 /// The crossing parameter t along the bipolar grid edge from v (scalar s,
 /// gradient g) to its neighbour u: `Some(None)` if u's known gradient puts
@@ -467,7 +461,7 @@ impl GradientSelector {
         while edges != 0 {
             let d = edges.trailing_zeros() as usize;
             edges &= edges - 1;
-            let (_, _, axis, step) = STEPS[d];
+            let (axis, step) = STEPS[d];
             let mut u = v;
             u[axis] += step;
             let known = facts.as_deref().and_then(|f| f.get(d));

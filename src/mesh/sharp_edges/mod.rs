@@ -348,25 +348,11 @@ impl SharpEdgeFinder {
         let store = &*store;
         let selective = self.params.selective;
         let chunk = ts.len().div_ceil(threads).max(PARALLEL_TRIANGLES);
-        let prepared: Vec<Vec<PreparedTriangle>> = std::thread::scope(|scope| {
-            let workers: Vec<_> = ts
-                .chunks(chunk)
-                .map(|part| {
-                    scope.spawn(move || {
-                        part.iter()
-                            .map(|&t| prepare_triangle(store, t, selective))
-                            .collect::<Vec<_>>()
-                    })
-                })
-                .collect();
-            workers
-                .into_iter()
-                .map(|w| w.join().unwrap_or_default())
-                .collect()
+        let prepared = crate::workers::run_parts(ts.chunks(chunk).collect(), |part| {
+            part.iter()
+                .map(|&t| prepare_triangle(store, t, selective))
+                .collect::<Vec<_>>()
         });
-        if prepared.iter().map(Vec::len).sum::<usize>() != ts.len() {
-            return Err(Error::Other("a FINDSHARP worker panicked".into()));
-        }
         prepared
             .into_iter()
             .flatten()

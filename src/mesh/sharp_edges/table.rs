@@ -436,23 +436,7 @@ impl HalfEdgeTable {
                 })
                 .collect()
         };
-        let done: Vec<Result<Vec<(usize, R, TableStats)>>> = if threads == 1 {
-            shares.into_iter().map(run).collect()
-        } else {
-            std::thread::scope(|scope| {
-                let workers: Vec<_> = shares
-                    .into_iter()
-                    .map(|share| scope.spawn(move || run(share)))
-                    .collect();
-                workers
-                    .into_iter()
-                    .map(|w| {
-                        w.join()
-                            .unwrap_or_else(|_| Err(internal("a FINDSHARP worker panicked")))
-                    })
-                    .collect()
-            })
-        };
+        let done = crate::workers::run_parts(shares, run);
         let mut out: Vec<(usize, R, TableStats)> = Vec::new();
         for d in done {
             out.extend(d?);
