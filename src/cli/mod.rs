@@ -220,6 +220,20 @@ pub struct GradArgs {
     /// ScalarTest subgrid edge in vertices (odd): 5 = 5×5×5.
     #[arg(long, default_value_t = 5)]
     pub grad_subgrid: usize,
+    /// ScalarTest window on anisotropic grids: world = about the same world
+    /// extent on every axis, distances in units of the smallest spacing; index =
+    /// the paper's grad-subgrid³ vertices, τ-space distances. Same on isotropic grids.
+    #[arg(long, value_enum, default_value = "world")]
+    pub scalar_window: ScalarWindowArg,
+}
+
+/// `--scalar-window` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ScalarWindowArg {
+    /// About the same world extent on every axis (default).
+    World,
+    /// The paper's window in index units.
+    Index,
 }
 
 /// `--gradient` values.
@@ -245,6 +259,7 @@ impl GradArgs {
                 GradientArg::Reliable => crease::grad::GradientMode::Reliable,
                 GradientArg::Central => crease::grad::GradientMode::Central,
             },
+            world_window: self.scalar_window == ScalarWindowArg::World,
         };
         p.validate()?;
         Ok(p)

@@ -148,6 +148,8 @@ fn scalar_test_cost_per_call() {
             plane: 0.5,
             predict: 0.4,
             r: 2,
+            radii: [2; 3],
+            metric: None,
             simd,
         };
         let mut scratch = ScalarScratch::new(2);
@@ -160,7 +162,7 @@ fn scalar_test_cost_per_call() {
                 for j in 2..n - 2 {
                     for i in 2..n - 2 {
                         let (g, n2) = widen(central_at(&sc, i, j, 0).unwrap_or_default());
-                        let site = sc.site(i, j, 2);
+                        let site = sc.site(i, j, [2; 3]);
                         calls += 1;
                         passed += scalar_test(sc.block(), site, g, n2, &rule, &mut scratch) as u64;
                     }

@@ -72,9 +72,9 @@ impl<'a> Scalars<'a> {
         }
     }
 
-    /// The ScalarTest site of vertex (i, j) of slice k, subgrid radius r.
+    /// The ScalarTest site of vertex (i, j) of slice k, half-widths `r` per axis.
     #[inline]
-    pub fn site(&self, i: usize, j: usize, r: usize) -> Site {
+    pub fn site(&self, i: usize, j: usize, r: [usize; 3]) -> Site {
         Site {
             base: (j * self.dims[0] + i) as i64,
             ranges: offset_ranges(self.dims, [i, j, self.k], r),
@@ -114,13 +114,13 @@ pub(crate) struct Site {
     pub ranges: [(i64, i64); 3],
 }
 
-/// The on-grid offsets −r ..= r around vertex `idx` along each axis, (lo, hi).
-pub(crate) fn offset_ranges(dims: [usize; 3], idx: [usize; 3], r: usize) -> [(i64, i64); 3] {
-    let axis = |c: usize, n: usize| (-(r.min(c) as i64), r.min(n - 1 - c) as i64);
+/// The on-grid offsets −r_d ..= r_d around vertex `idx` along each axis d, (lo, hi).
+pub(crate) fn offset_ranges(dims: [usize; 3], idx: [usize; 3], r: [usize; 3]) -> [(i64, i64); 3] {
+    let axis = |c: usize, n: usize, r: usize| (-(r.min(c) as i64), r.min(n - 1 - c) as i64);
     [
-        axis(idx[0], dims[0]),
-        axis(idx[1], dims[1]),
-        axis(idx[2], dims[2]),
+        axis(idx[0], dims[0], r[0]),
+        axis(idx[1], dims[1], r[1]),
+        axis(idx[2], dims[2], r[2]),
     ]
 }
 
@@ -133,8 +133,9 @@ pub(crate) struct Cube {
 }
 
 impl Cube {
-    /// The cube around vertex (i, j, k) of `sc` (whose reach must be ≥ r).
-    pub fn new(sc: &Scalars, i: usize, j: usize, r: usize) -> Self {
+    /// The cube around vertex (i, j, k) of `sc` (whose reach must be ≥ r), whose
+    /// site visits the half-widths `radii` (each ≤ r).
+    pub fn new(sc: &Scalars, i: usize, j: usize, r: usize, radii: [usize; 3]) -> Self {
         let l = 2 * r + 1;
         let [nx, ny, _] = sc.dims();
         let mut data = vec![f32::NAN; l * l * l];
@@ -157,7 +158,7 @@ impl Cube {
         }
         let site = Site {
             base: (r * l + r) as i64,
-            ranges: offset_ranges(sc.dims(), [i, j, sc.k()], r),
+            ranges: offset_ranges(sc.dims(), [i, j, sc.k()], radii),
         };
         Cube { data, r, site }
     }

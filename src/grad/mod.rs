@@ -126,6 +126,10 @@ pub struct GradParams {
     pub subgrid: usize,
     /// RELIABLEGRAD or plain central differences.
     pub mode: GradientMode,
+    /// ScalarTest's window and distances in world units (true, the default) or
+    /// in index units as the paper states them (false, `--paper`). See
+    /// [`GradParams::scalar_radii`]. The same on isotropic grids.
+    pub world_window: bool,
 }
 
 impl Default for GradParams {
@@ -138,6 +142,7 @@ impl Default for GradParams {
             predict_dist: 0.4,
             subgrid: 5,
             mode: GradientMode::Reliable,
+            world_window: true,
         }
     }
 }
@@ -197,6 +202,35 @@ impl GradParams {
     /// Half the subgrid edge: ScalarTest visits offsets −r ..= r on each axis.
     pub fn subgrid_radius(&self) -> usize {
         self.subgrid / 2
+    }
+
+    /// ScalarTest's half-widths per axis on a grid of `spacing`. The paper's
+    /// window is `subgrid` vertices on every axis, in index units; on an
+    /// anisotropic grid (spacing 1,1,2) that is a box twice as long along z in
+    /// the object, where the plane of a gradient on a curved or slanted face
+    /// no longer predicts the far samples, and RELIABLEGRAD rejects most of a
+    /// cylinder's side. With `world_window` the half-width along axis d is
+    /// round(r·h_min/h_d), at least 1, so the window spans about the same world
+    /// distance on every axis (and its distances are measured in units of
+    /// h_min, see [`GradParams::scalar_metric`]).
+    pub fn scalar_radii(&self, spacing: [f64; 3]) -> [usize; 3] {
+        let r = self.subgrid_radius();
+        if !self.world_window {
+            return [r; 3];
+        }
+        let hmin = spacing.iter().copied().fold(f64::INFINITY, f64::min);
+        spacing.map(|h| ((r as f64 * hmin / h).round() as usize).clamp(1, r))
+    }
+
+    /// ScalarTest's distance weights per axis: distances along a τ-space
+    /// gradient g′ are divided by |g′ ⊙ w| instead of |g′|. `None` (plain
+    /// |g′|, τ-space distances as in the paper) without `world_window` or on an
+    /// isotropic grid; else w_d = h_min/h_d, so a distance is world units over
+    /// h_min.
+    pub fn scalar_metric(&self, spacing: [f64; 3]) -> Option<[f64; 3]> {
+        let hmin = spacing.iter().copied().fold(f64::INFINITY, f64::min);
+        let w = spacing.map(|h| hmin / h);
+        (self.world_window && w.iter().any(|&x| x != 1.0)).then_some(w)
     }
 
     /// How many scalar slices either side of z gradient slice z reads:

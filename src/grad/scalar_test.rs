@@ -41,8 +41,14 @@ pub(crate) struct ScalarRule {
     pub plane: f64,
     /// predict_dist: a tested vertex farther than this from π̃_{v,v′} fails.
     pub predict: f64,
-    /// Subgrid radius: offsets −r ..= r.
+    /// Subgrid radius: offsets −r ..= r at most (buffer sizes).
     pub r: usize,
+    /// The half-widths visited per axis (each ≤ r; see
+    /// [`super::GradParams::scalar_radii`]).
+    pub radii: [usize; 3],
+    /// Distance weights per axis (see [`super::GradParams::scalar_metric`]);
+    /// `None`: τ-space distances, |g′|.
+    pub metric: Option<[f64; 3]>,
     /// Run the AVX2 build of the fast path; set only from `simd_available()`.
     pub simd: bool,
 }
@@ -92,7 +98,10 @@ struct Probe<'b> {
 
 impl<'b> Probe<'b> {
     fn new(block: Block<'b>, site: Site, g: [f64; 3], n2: f64, rule: &ScalarRule) -> Self {
-        let norm = n2.sqrt();
+        let norm = match rule.metric {
+            None => n2.sqrt(),
+            Some(w) => (0..3).map(|d| (g[d] * w[d]).powi(2)).sum::<f64>().sqrt(),
+        };
         Probe {
             block,
             site,

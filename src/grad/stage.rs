@@ -57,6 +57,8 @@ impl Consts {
                 plane: params.plane_dist,
                 predict: params.predict_dist,
                 r: params.subgrid_radius(),
+                radii: params.scalar_radii(grid.spacing),
+                metric: params.scalar_metric(grid.spacing),
                 simd: super::simd_available(),
             },
             mode: params.mode,
@@ -156,7 +158,7 @@ pub(crate) fn vertex_from_scalars(
         angle_test(gv, n2, &neighbours, &c.angle)
     };
     let predicting = |gv: [f64; 3], n2: f64| {
-        let cube = Cube::new(sc, i, j, c.scalar.r);
+        let cube = Cube::new(sc, i, j, c.scalar.r, c.scalar.radii);
         let planes = cube.planes();
         let mut scratch = ScalarScratch::new(c.scalar.r);
         scalar_test(
@@ -516,7 +518,7 @@ impl SliceCtx<'_> {
                     }
                 };
                 let predicting = |gv: [f64; 3], n2: f64| {
-                    let site = self.scalars.site(i, j, c.scalar.r);
+                    let site = self.scalars.site(i, j, c.scalar.radii);
                     scalar_test(block, site, gv, n2, &c.scalar, &mut scratch)
                 };
                 let outcome = decide(g, agreeing, predicting, c);

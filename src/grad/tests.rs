@@ -309,6 +309,8 @@ fn scalar_rule(plane: f64, predict: f64) -> ScalarRule {
         plane,
         predict,
         r: 2,
+        radii: [2; 3],
+        metric: None,
         simd: false,
     }
 }
@@ -324,9 +326,9 @@ fn scalar_all(
     scratch: &mut ScalarScratch,
 ) -> bool {
     let n2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
-    let site = sc.site(i, j, r.r);
+    let site = sc.site(i, j, r.radii);
     let brute = scalar_test_brute(sc.block(), site, g, n2, r);
-    let cube = Cube::new(sc, i, j, r.r);
+    let cube = Cube::new(sc, i, j, r.r, r.radii);
     let planes = cube.planes();
     let in_cube = scalar_test(cube.block(&planes), cube.site(), g, n2, r, scratch);
     let where_ = [i, j, sc.k()];
@@ -491,7 +493,7 @@ proptest! {
         let g = g.map(|c| ((c * 64.0).round() / 64.0) as f32 as f64);
         prop_assume!(g.iter().map(|c| c * c).sum::<f64>() > 0.1);
         let at = [at[0] % dims[0], at[1] % dims[1], at[2] % dims[2]];
-        single_bump(dims, g, at, bump, ScalarRule { plane, predict: 0.4, r, simd: false });
+        single_bump(dims, g, at, bump, ScalarRule { plane, predict: 0.4, r, radii: [r; 3], metric: None, simd: false });
     }
 
     #[test]
@@ -501,10 +503,22 @@ proptest! {
         predict in prop::sample::select(vec![0.4, 0.5, 0.2, 1.0, 0.0]),
         r in 1usize..4,
         g_int in prop::option::of([-3i32..4, -3i32..4, -3i32..4]),
+        spacing in prop::sample::select(vec![[1.0, 1.0, 1.0], [1.0, 1.0, 2.0], [1.0, 1.5, 1.0], [2.0, 1.0, 1.25]]),
     ) {
         // Integer gradients on integer fields hit the exact boundaries often.
         let g = g_int.map(|g| g.map(|c| c as f64 * 0.5));
-        compare_fast_and_brute(dims, &values, g, ScalarRule { plane, predict, r, simd: false });
+        // The world window of an anisotropic grid: other radii per axis and
+        // weighted distances, through the same fast path.
+        let p = GradParams { subgrid: 2 * r + 1, ..GradParams::default() };
+        let rule = ScalarRule {
+            plane,
+            predict,
+            r,
+            radii: p.scalar_radii(spacing),
+            metric: p.scalar_metric(spacing),
+            simd: false,
+        };
+        compare_fast_and_brute(dims, &values, g, rule);
     }
 }
 
