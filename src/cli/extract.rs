@@ -104,6 +104,10 @@ pub struct ExtractArgs {
     /// (crossing), or the paper's extrapolation from the vertex (vertex).
     #[arg(long, value_enum, default_value = "crossing")]
     pub plane_offset: PlaneOffsetArg,
+    /// Smooth vertices from planes weighted by exp(−r²/2ρ²), r the plane's
+    /// distance from the cube in smallest spacings, ρ this; 0 = unweighted (the paper).
+    #[arg(long, default_value_t = 1.0)]
+    pub smooth_radius: f64,
     #[command(flatten)]
     pub grad: GradArgs,
     /// Directory for temporary files (chunk store, edge table, .vtp/.stl spools)
@@ -274,6 +278,7 @@ fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
                 PlaneOffsetArg::Crossing => PlaneOffset::Crossing,
                 PlaneOffsetArg::Vertex => PlaneOffset::Vertex,
             },
+            smooth_radius: args.smooth_radius,
             ..PositionParams::default()
         },
         select: SelectParams {

@@ -245,6 +245,15 @@ pub struct PositionParams {
     pub far_dist: f64,
     /// Where each gradient's plane passes.
     pub plane_offset: PlaneOffset,
+    /// Smooth (k = 1) points from proximity-weighted planes: each plane counts
+    /// with weight exp(−r²/2ρ²), r its anchor's distance from x0 in units of
+    /// the smallest spacing, ρ this radius; 0 = every plane alike (the paper).
+    /// Where RELIABLEGRAD rejected the cube's own gradients the extended
+    /// neighbourhood reaches 3–4 voxels out, and on a curved face the tangent
+    /// planes there lie off the surface by ≈ L²/2R: unweighted, the smooth
+    /// vertices of a radius-16 cylinder at spacing 1,1,2 sat 0.22 voxel
+    /// outside it on average (central differences: 0.01).
+    pub smooth_radius: f64,
     /// Which gradients are used.
     pub gradient_set: GradientSet,
 }
@@ -256,6 +265,7 @@ impl Default for PositionParams {
             merge_subgrid: 8,
             far_dist: 2.0,
             plane_offset: PlaneOffset::Crossing,
+            smooth_radius: 1.0,
             gradient_set: GradientSet::Extended,
         }
     }
@@ -276,6 +286,10 @@ impl PositionParams {
         if !(2..=MAX_MERGE_SUBGRID).contains(&self.merge_subgrid) {
             let want = format!("between 2 and {MAX_MERGE_SUBGRID}");
             return bad("merge_subgrid", &want, self.merge_subgrid.to_string());
+        }
+        if !(self.smooth_radius.is_finite() && self.smooth_radius >= 0.0) {
+            let got = self.smooth_radius.to_string();
+            return bad("smooth_radius", "a finite number ≥ 0", got);
         }
         if !(self.far_dist.is_finite() && self.far_dist >= 0.0) {
             let got = self.far_dist.to_string();

@@ -213,7 +213,8 @@ impl Positioner {
             GradientSet::CubeCorners => PlaneOffset::Vertex,
             GradientSet::Extended => self.params.plane_offset,
         };
-        let planes = Planes::accumulate(&self.grid, chosen, self.iso, x0, offset);
+        let weight = Proximity::new(&self.grid, self.params.smooth_radius);
+        let planes = Planes::accumulate(&self.grid, chosen, self.iso, x0, offset, weight);
         Ok(self.solve(cube, x0, &planes))
     }
 
@@ -320,7 +321,12 @@ impl Positioner {
         let coef = eig.coefficients(&planes.atb, k_svd);
         let limit = 0.5 + self.params.far_dist;
         for k in (1..=k_svd).rev() {
-            let x = eig.point(x0, &coef, k);
+            let x = match (k, planes.weighted) {
+                (1, Some((wata, watb))) => eig
+                    .smooth_point(x0, &wata, &watb)
+                    .unwrap_or_else(|| eig.point(x0, &coef, 1)),
+                _ => eig.point(x0, &coef, k),
+            };
             let dist = self.linf_from_centre(cube, x);
             if dist <= limit {
                 let fallback = if k == k_svd {
@@ -395,11 +401,36 @@ fn crossing_fraction(sa: f32, sb: f32, iso: f32) -> f64 {
 }
 
 /// The normal equations of the planes, relative to x0: AᵀA = Σ n nᵀ and
-/// Aᵀ(b − A x0) = Σ n (d − n·x0).
+/// Aᵀ(b − A x0) = Σ n (d − n·x0); with a [`Proximity`], the same sums weighted
+/// by it, for the smooth point.
 struct Planes {
     ata: [[f64; 3]; 3],
     atb: [f64; 3],
     count: u16,
+    weighted: Option<([[f64; 3]; 3], [f64; 3])>,
+}
+
+/// The weight exp(−r²/2ρ²) of a plane anchored r (world) from x0, ρ =
+/// `smooth_radius` smallest spacings ([`PositionParams::smooth_radius`]);
+/// `None` for ρ = 0.
+#[derive(Clone, Copy)]
+struct Proximity {
+    inv_two_rho2: f64,
+}
+
+impl Proximity {
+    fn new(grid: &Grid, radius: f64) -> Option<Self> {
+        let hmin = grid.spacing.iter().copied().fold(f64::INFINITY, f64::min);
+        let rho = radius * hmin;
+        (rho > 0.0).then(|| Proximity {
+            inv_two_rho2: 0.5 / (rho * rho),
+        })
+    }
+
+    fn weight(&self, rel: [f64; 3]) -> f64 {
+        let r2 = rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2];
+        (-r2 * self.inv_two_rho2).exp()
+    }
 }
 
 impl Planes {
@@ -414,11 +445,13 @@ impl Planes {
         iso: f32,
         x0: [f64; 3],
         plane_offset: PlaneOffset,
+        proximity: Option<Proximity>,
     ) -> Self {
         let mut p = Planes {
             ata: [[0.0; 3]; 3],
             atb: [0.0; 3],
             count: 0,
+            weighted: proximity.map(|_| ([[0.0; 3]; 3], [0.0; 3])),
         };
         for sg in chosen {
             let g = sg.gradient.map(|c| c as f64);
@@ -431,9 +464,11 @@ impl Planes {
             let rel = [0, 1, 2].map(|d| pv[d] - x0[d]);
             let mut d = n[0] * rel[0] + n[1] * rel[1] + n[2] * rel[2]
                 - (sg.scalar as f64 - iso as f64) / mag;
+            let mut anchor = rel;
             if plane_offset == PlaneOffset::Crossing {
                 if let Some(c) = sg.crossing {
                     d = (0..3).map(|k| n[k] * (c[k] - x0[k])).sum();
+                    anchor = [0, 1, 2].map(|k| c[k] - x0[k]);
                 }
             }
             for i in 0..3 {
@@ -441,6 +476,15 @@ impl Planes {
                     p.ata[i][j] += n[i] * n[j];
                 }
                 p.atb[i] += n[i] * d;
+            }
+            if let (Some(w), Some((wata, watb))) = (proximity, p.weighted.as_mut()) {
+                let w = w.weight(anchor);
+                for i in 0..3 {
+                    for j in 0..3 {
+                        wata[i][j] += w * n[i] * n[j];
+                    }
+                    watb[i] += w * n[i] * d;
+                }
             }
             p.count += 1;
         }
@@ -503,6 +547,28 @@ impl Eigen {
             x += v * *c;
         }
         [x[0], x[1], x[2]]
+    }
+
+    /// The smooth (k = 1) point from the proximity-weighted sums: x0 moved along
+    /// the dominant normal e₀ to the weighted least-squares plane,
+    /// x0 + e₀ (e₀·Σwnd)/(e₀ᵀ Σwnnᵀ e₀); `None` if the weights are too small
+    /// to carry it (every plane many radii away).
+    fn smooth_point(
+        &self,
+        x0: [f64; 3],
+        wata: &[[f64; 3]; 3],
+        watb: &[f64; 3],
+    ) -> Option<[f64; 3]> {
+        let e = self.vectors[0];
+        let num = e[0] * watb[0] + e[1] * watb[1] + e[2] * watb[2];
+        let den: f64 = (0..3)
+            .map(|i| (0..3).map(|j| e[i] * wata[i][j] * e[j]).sum::<f64>())
+            .sum();
+        if !(den > 1e-9 && num.is_finite()) {
+            return None;
+        }
+        let t = num / den;
+        Some([x0[0] + e[0] * t, x0[1] + e[1] * t, x0[2] + e[2] * t])
     }
 
     /// The unit eigenvector of the smallest eigenvalue (the edge direction for
