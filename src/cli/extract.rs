@@ -106,7 +106,7 @@ pub struct ExtractArgs {
     pub plane_offset: PlaneOffsetArg,
     /// Smooth vertices from planes weighted by exp(−r²/2ρ²), r the plane's
     /// distance from the cube in smallest spacings, ρ this; 0 = unweighted (the paper).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 3.0)]
     pub smooth_radius: f64,
     #[command(flatten)]
     pub grad: GradArgs,

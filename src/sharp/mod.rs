@@ -251,8 +251,10 @@ pub struct PositionParams {
     /// Where RELIABLEGRAD rejected the cube's own gradients the extended
     /// neighbourhood reaches 3–4 voxels out, and on a curved face the tangent
     /// planes there lie off the surface by ≈ L²/2R: unweighted, the smooth
-    /// vertices of a radius-16 cylinder at spacing 1,1,2 sat 0.22 voxel
-    /// outside it on average (central differences: 0.01).
+    /// vertices of a radius-16 cylinder at spacing 1,1,2 sat 0.23 voxel
+    /// outside it on average (central differences: 0.01); ρ = 3 halves that
+    /// (0.12), ρ = 1 gives 0.02 but the sweep's degree error rises with it
+    /// (60 cases: ρ 0 / 1 / 2 / 3 give 317 / 373 / 334 / 314), so 3.
     pub smooth_radius: f64,
     /// Which gradients are used.
     pub gradient_set: GradientSet,
@@ -265,7 +267,7 @@ impl Default for PositionParams {
             merge_subgrid: 8,
             far_dist: 2.0,
             plane_offset: PlaneOffset::Crossing,
-            smooth_radius: 1.0,
+            smooth_radius: 3.0,
             gradient_set: GradientSet::Extended,
         }
     }
