@@ -23,7 +23,7 @@ use crate::dmc::{SlabDmc, SlabExtractor};
 use crate::error::{Error, Result};
 use crate::grad::{GradParams, GradStats, GradientStage};
 use crate::mesh::{
-    finalize_on, ChunkStore, FinalStats, MergeMap, MeshSink, QuadRecord, VertexRecord,
+    finalize_on, ChunkStore, FinalStats, MergeMap, MeshSink, QuadRecord, RepairParams, VertexRecord,
 };
 use crate::progress::{Progress, ProgressMode};
 use crate::reach::BitPlane;
@@ -72,6 +72,8 @@ pub struct ExtractParams {
     pub select: SelectParams,
     /// Select and merge sharp vertices (MERGESHARP); false = plain DMC vertices.
     pub merge: bool,
+    /// The final pass's repairs of the merged mesh.
+    pub repairs: RepairParams,
     /// Worker threads for the per-slice stages (≥ 1).
     pub threads: usize,
     /// Where the chunk store goes (system temp dir if None).
@@ -91,6 +93,7 @@ impl Default for ExtractParams {
             position: PositionParams::default(),
             select: SelectParams::default(),
             merge: true,
+            repairs: RepairParams::default(),
             threads: default_threads(),
             temp_dir: None,
             progress: ProgressMode::Auto,
@@ -774,7 +777,13 @@ pub fn extract(
         edge: 0,
         corner: 0,
     };
-    let fin: FinalStats = finalize_on(&store, &merge_map, &mut counting, pool.as_deref())?;
+    let fin: FinalStats = finalize_on(
+        &store,
+        &merge_map,
+        &mut counting,
+        pool.as_deref(),
+        params.repairs,
+    )?;
     report.mesh.vertices = fin.vertices;
     report.mesh.triangles = fin.triangles;
     report.mesh.degenerate_removed = fin.degenerate_removed;

@@ -93,6 +93,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
             position: PositionParams::default(),
             select: SelectParams::default(),
             merge: true,
+            repairs: Default::default(),
             threads: args.progress.threads(),
             temp_dir: None,
             memory_limit: None,

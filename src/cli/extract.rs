@@ -2,13 +2,13 @@
 
 use super::{GradArgs, InputArgs, ProgressArgs, SharpEdgeArgs};
 use clap::{Args, ValueEnum};
-use crease::grad::GradientMode;
+use crease::grad::{GradParams, GradientMode};
 use crease::mesh::sharp_edges::{
     check_edges_path, compare_with_truth, write_edges, BackgroundFinder, SharpEdgeFinder,
     SharpEdgeParams, SharpGraph, TeeSink, TruthComparison,
 };
 use crease::mesh::MeshSink;
-use crease::mesh::{create_writer_with, WriterOptions};
+use crease::mesh::{create_writer_with, RepairParams, WriterOptions};
 use crease::output::AtomicFile;
 use crease::pipeline::{extract, ExtractParams, ExtractReport, Method};
 use crease::sharp::corners::CornerParams;
@@ -90,6 +90,22 @@ pub struct ExtractArgs {
     /// that no cube classed as a corner (MERGESHARP's selection as in the paper).
     #[arg(long)]
     pub no_corner_completion: bool,
+    /// Keep both triangles of a zero-area fold left by merging (opposite
+    /// orientations over the same three vertices).
+    #[arg(long)]
+    pub no_fold_removal: bool,
+    /// Do not close the pockets merging leaves beside a merged vertex.
+    #[arg(long)]
+    pub no_pockets: bool,
+    /// Do not flip caps (160°+ triangles along a sharp edge) across their long edge.
+    #[arg(long)]
+    pub no_cap_flips: bool,
+    /// The paper's method as published: planes extrapolated from their vertices
+    /// (--plane-offset vertex), ScalarTest in index units (--scalar-window index),
+    /// unweighted smooth points (--smooth-radius 0), no corner completion, no
+    /// fold removal, pockets or cap flips. Overrides those options.
+    #[arg(long)]
+    pub paper: bool,
     /// Singular values below this fraction of the largest count as zero.
     #[arg(long, default_value_t = 0.1)]
     pub sv_threshold: f64,
@@ -262,6 +278,7 @@ fn range_text(r: &ExtractReport) -> String {
 
 fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
     let iso = resolve_iso(&args.iso, &args.input)?;
+    let (grad, paper) = (args.grad.params()?, args.paper);
     Ok(ExtractParams {
         iso,
         method: match args.method {
@@ -269,27 +286,36 @@ fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
             MethodArg::Dc => Method::Dc,
             MethodArg::Mc => Method::Mc,
         },
-        grad: args.grad.params()?,
+        grad: GradParams {
+            world_window: grad.world_window && !paper,
+            ..grad
+        },
         position: PositionParams {
             sv_threshold: args.sv_threshold,
             merge_subgrid: args.merge_subgrid,
             far_dist: args.far_dist,
             plane_offset: match args.plane_offset {
+                _ if paper => PlaneOffset::Vertex,
                 PlaneOffsetArg::Crossing => PlaneOffset::Crossing,
                 PlaneOffsetArg::Vertex => PlaneOffset::Vertex,
             },
-            smooth_radius: args.smooth_radius,
+            smooth_radius: if paper { 0.0 } else { args.smooth_radius },
             ..PositionParams::default()
         },
         select: SelectParams {
             max_linf: (0.5 + args.far_dist) as f32,
             corners: CornerParams {
-                enabled: !args.no_corner_completion,
+                enabled: !args.no_corner_completion && !paper,
                 ..CornerParams::default()
             },
             ..SelectParams::default()
         },
         merge: !args.no_merge,
+        repairs: RepairParams {
+            folds: !args.no_fold_removal && !paper,
+            pockets: !args.no_pockets && !paper,
+            cap_flips: !args.no_cap_flips && !paper,
+        },
         threads: args.progress.threads(),
         temp_dir: args.temp_dir.clone(),
         progress: args.progress.mode(),
@@ -355,6 +381,7 @@ fn write_report(
             "position": params.position,
             "select": params.select,
             "merge": params.merge,
+            "repairs": params.repairs,
             "threads": params.threads,
         },
         "gradients": r.gradients,

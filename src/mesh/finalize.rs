@@ -172,11 +172,44 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// Which repairs of the merged mesh the final pass makes; each can be turned
+/// off so that its effect can be measured, and all are off in `--paper` runs
+/// (the paper has none of them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct RepairParams {
+    /// Drop both triangles of a zero-area fold (same vertices, opposite
+    /// orientations); duplicates (same orientation) are always dropped.
+    pub folds: bool,
+    /// Close pockets beside merged vertices (`pockets.rs`).
+    pub pockets: bool,
+    /// Flip caps across their long edge (`caps.rs`).
+    pub cap_flips: bool,
+}
+
+impl Default for RepairParams {
+    fn default() -> Self {
+        RepairParams {
+            folds: true,
+            pockets: true,
+            cap_flips: true,
+        }
+    }
+}
+
+impl RepairParams {
+    /// Every repair off: the mesh as merging leaves it (less duplicates).
+    pub const NONE: RepairParams = RepairParams {
+        folds: false,
+        pockets: false,
+        cap_flips: false,
+    };
+}
+
 /// Runs the final pass: triangulates `store` under `map` and writes the mesh to
 /// `sink`, from `begin` through `finish`. Memory: 2·WINDOW_REACH + 1 decoded
 /// slabs, the duplicate sets of as many slabs and the map.
 pub fn finalize(store: &ChunkStore, map: &MergeMap, sink: &mut dyn MeshSink) -> Result<FinalStats> {
-    finalize_on(store, map, sink, None)
+    finalize_on(store, map, sink, None, RepairParams::default())
 }
 
 /// [`finalize`], with the triangulation of batches of slabs spread over `pool`
@@ -187,6 +220,7 @@ pub fn finalize_on(
     map: &MergeMap,
     sink: &mut dyn MeshSink,
     pool: Option<&rayon::ThreadPool>,
+    repairs: RepairParams,
 ) -> Result<FinalStats> {
     let n_out = check_counts(store, map)?;
     let mut tri = TriangleSpool::create(store)?;
@@ -194,7 +228,7 @@ pub fn finalize_on(
         vertices: n_out,
         ..FinalStats::default()
     };
-    let marks = triangulate_all(store, map, &mut tri, &mut stats, pool)?;
+    let marks = triangulate_all(store, map, &mut tri, &mut stats, pool, repairs)?;
     sink.begin(stats.vertices, stats.triangles)?;
     write_vertices(store, map, marks, sink)?;
     tri.replay(stats.triangles, sink)?;
@@ -343,8 +377,8 @@ impl SameVertexTriangles {
     /// Decides triangle `i` of slab `z`, in write order: an earlier opposite
     /// partner already cancelled it; else a live opposite one (later in the
     /// window) cancels with it; else a live same-oriented one written before
-    /// makes it a duplicate.
-    fn decide(&mut self, z: usize, i: usize, t: [u32; 3]) -> Fate {
+    /// makes it a duplicate. Without `folds` opposite partners do not cancel.
+    fn decide(&mut self, z: usize, i: usize, t: [u32; 3], folds: bool) -> Fate {
         let (s, o) = Self::key(t);
         let Some(v) = self.sets.get_mut(&s) else {
             return Fate::Write;
@@ -355,7 +389,8 @@ impl SameVertexTriangles {
         if !v[me].3 {
             return Fate::Cancelled;
         }
-        if let Some(p) = (0..v.len()).find(|&k| k != me && v[k].3 && v[k].2 != o) {
+        let opposite = (0..v.len()).find(|&k| k != me && v[k].3 && v[k].2 != o);
+        if let Some(p) = opposite.filter(|_| folds) {
             v[p].3 = false;
             v[me].3 = false;
             return Fate::Cancelled;
@@ -377,11 +412,13 @@ fn triangulate_all(
     spool: &mut TriangleSpool,
     stats: &mut FinalStats,
     pool: Option<&rayon::ThreadPool>,
+    repairs: RepairParams,
 ) -> Result<VecDeque<u64>> {
     let mut window = VertexWindow::default();
     let n = store.n_slabs();
     let mut writer = BatchWriter {
         n,
+        repairs,
         spool,
         stats,
         pending: VecDeque::new(),
@@ -451,6 +488,7 @@ fn triangulate_batch(
 /// filtered and spooled in slab order.
 struct BatchWriter<'a> {
     n: usize,
+    repairs: RepairParams,
     spool: &'a mut TriangleSpool,
     stats: &'a mut FinalStats,
     /// Triangulated slabs not yet written: slab z is written once slabs up to
@@ -489,14 +527,19 @@ impl BatchWriter<'_> {
             pockets: &mut self.pockets,
         };
         repairs.forget_before(*zs.start(), &mut self.written);
-        repairs.close_pockets(&zs, &mut self.pending);
-        repairs.flip_caps(zs, &mut self.pending, &self.written);
+        if self.repairs.pockets {
+            repairs.close_pockets(&zs, &mut self.pending);
+        }
+        if self.repairs.cap_flips {
+            repairs.flip_caps(zs, &mut self.pending, &self.written);
+        }
+        let folds = self.repairs.folds;
         for _ in 0..ready {
             let Some(part) = self.pending.pop_front() else {
                 break;
             };
             repairs.forget_before(part.z, &mut self.written);
-            write_slab_triangles(&part, repairs.same, self.spool, self.stats)?;
+            write_slab_triangles(&part, repairs.same, self.spool, self.stats, folds)?;
             self.written.push_back(part);
         }
         Ok(())
@@ -595,6 +638,7 @@ fn write_slab_triangles(
     same: &mut SameVertexTriangles,
     spool: &mut TriangleSpool,
     stats: &mut FinalStats,
+    folds: bool,
 ) -> Result<()> {
     stats.degenerate_removed += part.degenerate;
     for (i, &(out, touches_target)) in part.triangles.iter().enumerate() {
@@ -602,7 +646,7 @@ fn write_slab_triangles(
             continue;
         }
         let fate = if touches_target {
-            same.decide(part.z, i, out)
+            same.decide(part.z, i, out, folds)
         } else {
             Fate::Write
         };
@@ -981,7 +1025,7 @@ mod tests {
         let fates: Vec<Fate> = [(0, 0, [1, 2, 3]), (0, 1, [3, 1, 2]), (0, 2, [7, 8, 9])]
             .into_iter()
             .chain([(2, 0, [2, 1, 3]), (2, 1, [9, 8, 7]), (2, 2, [8, 7, 9])])
-            .map(|(z, i, t)| s.decide(z, i, t))
+            .map(|(z, i, t)| s.decide(z, i, t, true))
             .collect();
         // [1,2,3] cancels with the reversed [2,1,3]; its rotation [3,1,2] then
         // has no live partner left and no earlier live twin: it is written.

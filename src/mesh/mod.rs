@@ -36,7 +36,7 @@ pub mod stl;
 pub mod vtp;
 
 pub use chunk::{ChunkStore, Slab};
-pub use finalize::{finalize, finalize_on, triangulate_quad, FinalStats, QuadSplit};
+pub use finalize::{finalize, finalize_on, triangulate_quad, FinalStats, QuadSplit, RepairParams};
 pub use merge::MergeMap;
 pub use reader::{PlyFormat, PlyHeader, PlyReader, PlyVertex};
 
