@@ -8,13 +8,13 @@ use super::{InputArgs, ProgressArgs};
 use clap::Args;
 use crease::grad::{GradParams, GradientMode};
 use crease::mesh::sharp_edges::{
-    compare_with_truth, DegreeCounts, SharpEdgeFinder, SharpEdgeParams,
+    compare_graph, DegreeCounts, SharpEdgeFinder, SharpEdgeParams, SurfaceScorer, TeeSink,
+    Truth, TruthComparison, VoxelFrame, DEFAULT_MEMORY_BUDGET,
 };
 use crease::pipeline::{extract, ExtractParams, Method};
 use crease::progress::ProgressMode;
 use crease::sharp::select::SelectParams;
 use crease::sharp::PositionParams;
-use crease::synth::GroundTruth;
 use crease::{Error, Result};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -28,7 +28,8 @@ pub struct CompareArgs {
     /// Isovalue, or `auto` for ISO50.
     #[arg(long)]
     pub iso: String,
-    /// Ground truth from `crease synth --truth`, for the degree error.
+    /// Ground truth: a `crease synth --truth` .json or a mesh (.obj, .ply, .stl),
+    /// for the degree error, matched corners, spurious edges and surface distance.
     #[arg(long)]
     pub truth: Option<PathBuf>,
     /// Dihedral angle (degrees) below which a mesh edge is sharp.
@@ -50,6 +51,9 @@ struct Row {
     degree: DegreeCounts,
     total: u64,
     degree_error: Option<u64>,
+    /// Position-aware scores (see `crease extract --truth`), with a truth.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    truth: Option<TruthComparison>,
     triangles: u64,
     seconds: f64,
 }
@@ -62,7 +66,13 @@ pub fn run(args: CompareArgs) -> Result<()> {
         ));
     }
     let iso = super::extract::resolve_iso(&args.iso, &args.input)?;
-    let truth = args.truth.as_ref().map(GroundTruth::read).transpose()?;
+    let grid = args.input.open()?.info().grid.clone();
+    let frame = VoxelFrame::new(grid.origin, grid.spacing).ok();
+    let truth = args
+        .truth
+        .as_ref()
+        .map(|p| Truth::read(p, frame, "the volume's spacing is not positive"))
+        .transpose()?;
     let configs = [
         (GradientMode::Central, Method::Dc, "central", "dc"),
         (GradientMode::Reliable, Method::Dc, "reliable", "dc"),
@@ -110,15 +120,27 @@ pub fn run(args: CompareArgs) -> Result<()> {
             ..SharpEdgeParams::default()
         })?;
         let mut src = args.input.open()?;
-        let report = extract(src.as_mut(), None, &params, &mut finder)?;
+        let mut scorer = truth
+            .as_ref()
+            .map(|t| SurfaceScorer::new(t, DEFAULT_MEMORY_BUDGET / 2, None));
+        let report = match scorer.as_mut() {
+            Some(s) => {
+                let mut tee = TeeSink::new(&mut finder, s);
+                extract(src.as_mut(), None, &params, &mut tee)?
+            }
+            None => extract(src.as_mut(), None, &params, &mut finder)?,
+        };
         let graph = finder
             .take_graph()
             .ok_or_else(|| Error::Other("internal: no sharp-edge graph after extract".into()))?;
         let degree = graph.degrees();
-        let degree_error = match &truth {
-            Some(t) => Some(compare_with_truth(&graph, t)?.degree_error),
-            None => None,
-        };
+        let comparison = truth.as_ref().map(|t| {
+            let mut c = compare_graph(&graph, t);
+            c.surface = scorer.as_ref().map(SurfaceScorer::score);
+            c.corners.clear();
+            c
+        });
+        let degree_error = comparison.as_ref().map(|c| c.degree_error);
         rows.push(Row {
             gradient: gname,
             method: mname,
@@ -126,6 +148,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
             degree,
             total: degree.deg1 + degree.deg3 + degree.gt3,
             degree_error,
+            truth: comparison,
             triangles: report.mesh.triangles,
             seconds: t0.elapsed().as_secs_f64(),
         });
@@ -145,13 +168,28 @@ pub fn run(args: CompareArgs) -> Result<()> {
 fn print_table(rows: &[Row], iso: f32) {
     println!("isovalue {iso}; degree counts of the SELECTIVEFINDSHARP graph (mc: FINDSHARP)");
     println!(
-        "| gradient | method | degree 1 | degree 3 | degree >3 | total | degree error | triangles | seconds |"
+        "| gradient | method | degree 1 | degree 3 | degree >3 | total | degree error | corners matched | unmatched | spurious | surface max | folded | triangles | seconds |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for r in rows {
         let err = r.degree_error.map_or("-".to_string(), |e| e.to_string());
+        let (matched, unmatched, spurious, surface, folded) = match &r.truth {
+            Some(t) => (
+                format!("{}/{}", t.corners_matched, t.corners_matched + t.corners_missed),
+                t.unmatched_graph_vertices.to_string(),
+                t.spurious_edge_share
+                    .map_or("-".into(), |s| format!("{:.1}%", 100.0 * s)),
+                t.surface
+                    .as_ref()
+                    .map_or("-".into(), |s| format!("{:.2}", s.distance_max_voxels)),
+                t.surface
+                    .as_ref()
+                    .map_or("-".into(), |s| s.folded_triangles.to_string()),
+            ),
+            None => Default::default(),
+        };
         println!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {matched} | {unmatched} | {spurious} | {surface} | {folded} | {} | {:.2} |",
             r.gradient,
             r.method,
             r.degree.deg1,

@@ -1,13 +1,13 @@
 //! `crease edges`: FINDSHARP / SELECTIVEFINDSHARP (paper Section 7) on any PLY
 //! mesh, streamed from the file in bounded memory; prints the degree counts of
 //! the sharp-edge graph, optionally writes the graph and compares it with a
-//! `crease synth` ground truth.
+//! ground truth (`crease synth` .json, or a mesh with `--voxel`).
 
 use super::SharpEdgeArgs;
 use clap::Args;
 use crease::mesh::sharp_edges::{
-    check_edges_path, compare_with_truth, find_sharp_edges_in_ply, write_edges, SharpEdgeParams,
-    SharpGraph, TruthComparison, COVER_RADIUS_VOXELS,
+    check_edges_path, compare_graph, find_sharp_edges_in_ply_with, write_edges, SharpEdgeParams,
+    SharpGraph, SurfaceScorer, TruthComparison, VoxelFrame,
 };
 use crease::mesh::PlyReader;
 use crease::{Error, Result};
@@ -28,6 +28,14 @@ pub struct EdgesArgs {
     /// Print the report's `sharp_graph` object as JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Not the paper's count: drop the longest edge of every 3-cycle of sharp
+    /// edges before counting degrees (and writing -o).
+    #[arg(long)]
+    pub cut_triangles: bool,
+    /// Voxel size of the scan the mesh came from (S, or SX,SY,SZ): needed by
+    /// `--truth MESH` to measure in voxels (a synth .json carries its own).
+    #[arg(long, value_parser = parse_voxel)]
+    pub voxel: Option<[f64; 3]>,
     /// Memory for vertex positions and the edge table, in MiB; larger meshes
     /// spill to temporary files.
     #[arg(long, default_value_t = 256)]
@@ -45,7 +53,10 @@ pub fn run(args: EdgesArgs) -> Result<()> {
     if let Some(out) = &args.output {
         check_edges_path(out)?;
     }
-    let truth = args.sharp.read_truth()?;
+    let frame = args.voxel.and_then(|v| VoxelFrame::new([0.0; 3], v).ok());
+    let truth = args
+        .sharp
+        .read_truth(frame, "give --voxel S (the scan's voxel size, world units)")?;
     let mut reader = PlyReader::open(&args.mesh)?;
     if !args.sharp.no_selective && !reader.has_sharp() && !args.quiet {
         eprintln!(
@@ -58,16 +69,27 @@ pub fn run(args: EdgesArgs) -> Result<()> {
     let params = SharpEdgeParams {
         memory_budget: args.memory_mib.saturating_mul(1 << 20),
         threads: crease::pipeline::default_threads(),
+        cut_triangles: args.cut_triangles,
         ..args.sharp.params(reader.has_sharp(), args.temp_dir.clone())
     };
-    let graph = find_sharp_edges_in_ply(&mut reader, &params)?;
+    let mut scorer = truth
+        .as_ref()
+        .map(|t| SurfaceScorer::new(t, params.memory_budget / 2, args.temp_dir.clone()));
+    let graph = find_sharp_edges_in_ply_with(
+        &mut reader,
+        &params,
+        scorer
+            .as_mut()
+            .map(|s| s as &mut dyn crease::mesh::MeshSink),
+    )?;
     if let Some(out) = &args.output {
         write_edges(out, &graph)?;
     }
-    let comparison = truth
-        .as_ref()
-        .map(|t| compare_with_truth(&graph, t))
-        .transpose()?;
+    let comparison = truth.as_ref().map(|t| {
+        let mut c = compare_graph(&graph, t);
+        c.surface = scorer.as_ref().map(SurfaceScorer::score);
+        c
+    });
     if args.json {
         let v = graph.report_json(comparison.as_ref());
         let text = serde_json::to_string_pretty(&v).map_err(|e| Error::Other(e.to_string()))?;
@@ -91,12 +113,17 @@ pub fn summary_text(g: &SharpGraph, truth: Option<&TruthComparison>) -> String {
     let d = g.degrees();
     let m = &g.mesh;
     let mut s = format!(
-        "{}: {} sharp edges (dihedral angle < {}°) on a mesh of {} vertices, {} triangles\n\
+        "{}{}: {} sharp edges (dihedral angle < {}°) on a mesh of {} vertices, {} triangles\n\
          degree 1: {}\ndegree 2: {}\ndegree 3: {}\ndegree >3: {}\n",
         if g.selective {
             "SELECTIVEFINDSHARP"
         } else {
             "FINDSHARP"
+        },
+        if g.cut_triangles {
+            " with the longest edge of each sharp 3-cycle cut (not the paper's count)"
+        } else {
+            ""
         },
         g.edges.len(),
         g.sharp_angle_deg,
@@ -119,33 +146,77 @@ pub fn summary_text(g: &SharpGraph, truth: Option<&TruthComparison>) -> String {
     s
 }
 
-fn truth_text(t: &TruthComparison) -> String {
+/// The truth comparison as a few lines of text (also printed by `extract`).
+pub fn truth_text(t: &TruthComparison) -> String {
     let e = &t.expected_degree;
     let mut s = format!(
-        "degree error: {} (truth: {} of degree 3, {} above 3, none of degree 1)\n",
-        t.degree_error, e.deg3, e.gt3
+        "degree error: {} = |deg1 - {}| + |deg3 - {}| + |deg>3 - {}| (the paper's, {} truth)\n",
+        t.degree_error, e.deg1, e.deg3, e.gt3, t.truth_kind
     );
-    match (t.corner_distance_max_voxels, t.corner_distance_mean_voxels) {
-        (Some(max), Some(mean)) => {
-            s += &format!(
-                "corners: nearest vertex of degree >= 3 at most {max:.3} voxel away (mean {mean:.3}) for {} true corners\n",
-                t.corners.len()
-            )
+    let n = t.corners.len();
+    if n > 0 {
+        s += &format!(
+            "corners: {} of {n} matched one-to-one within {} voxel, {} missed",
+            t.corners_matched, t.match_radius_voxels, t.corners_missed
+        );
+        if let (Some(max), Some(mean)) =
+            (t.corner_distance_max_voxels, t.corner_distance_mean_voxels)
+        {
+            s += &format!("; nearest vertex of the corner's degree at most {max:.3} voxel away (mean {mean:.3})");
         }
-        _ if !t.corners.is_empty() => {
-            s += &format!(
-                "corners: {} true corners, but no graph vertex of degree >= 3\n",
-                t.corners.len()
-            )
-        }
-        _ => {}
+        s += "\n";
     }
+    s += &format!(
+        "unmatched graph vertices of degree != 2: {}\n",
+        t.unmatched_graph_vertices
+    );
     if let Some(share) = t.edge_length_share {
         s += &format!(
-            "sharp-edge length within {COVER_RADIUS_VOXELS} voxel of a sharp mesh edge: {:.1}% of {:.2}\n",
+            "covered: {:.1}% of the true sharp-edge length {:.4} lies within {} voxel of a sharp mesh edge\n",
             100.0 * share,
-            t.edge_length
+            t.edge_length,
+            t.cover_radius_voxels
+        );
+    }
+    if let Some(share) = t.spurious_edge_share {
+        s += &format!(
+            "spurious: {:.4} of the graph's {:.4} ({:.1}%) lies farther than {} voxel from every true sharp edge\n",
+            t.spurious_edge_length,
+            t.graph_edge_length,
+            100.0 * share,
+            t.spurious_radius_voxels
+        );
+    }
+    if let Some(m) = &t.surface {
+        s += &format!(
+            "surface: distance mean {:.3}, max {:.3} voxel ({}; {} samples on {} triangles); {} folded triangles ({:.2}%)\n",
+            m.distance_mean_voxels,
+            m.distance_max_voxels,
+            m.distance_units,
+            m.samples,
+            m.triangles,
+            m.folded_triangles,
+            100.0 * m.folded_share
         );
     }
     s
+}
+
+/// `--voxel S` or `SX,SY,SZ`: positive finite numbers.
+fn parse_voxel(text: &str) -> std::result::Result<[f64; 3], String> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|t| t.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| format!("--voxel takes S or SX,SY,SZ (numbers), got {text:?}"))?;
+    let v = match v.as_slice() {
+        [s] => [*s; 3],
+        [x, y, z] => [*x, *y, *z],
+        _ => return Err(format!("--voxel takes S or SX,SY,SZ, got {text:?}")),
+    };
+    if v.iter().all(|s| s.is_finite() && *s > 0.0) {
+        Ok(v)
+    } else {
+        Err(format!("--voxel sizes must be positive, got {text:?}"))
+    }
 }

@@ -4,8 +4,9 @@ use super::{GradArgs, InputArgs, ProgressArgs, SharpEdgeArgs};
 use clap::{Args, ValueEnum};
 use crease::grad::GradientMode;
 use crease::mesh::sharp_edges::{
-    check_edges_path, compare_with_truth, write_edges, BackgroundFinder, SharpEdgeFinder,
-    SharpEdgeParams, SharpGraph, TeeSink, TruthComparison,
+    check_edges_path, compare_graph, write_edges, BackgroundFinder, SharpEdgeFinder,
+    SharpEdgeParams, SharpGraph, SurfaceScorer, TeeSink, TruthComparison, VoxelFrame,
+    DEFAULT_MEMORY_BUDGET,
 };
 use crease::mesh::MeshSink;
 use crease::mesh::{create_writer_with, WriterOptions};
@@ -51,8 +52,10 @@ pub enum PlaneOffsetArg {
         "FINDSHARP: sharp edges need not join two vertices MERGESHARP classed sharp"
     )),
     mut_arg("truth", |a| a.help(
-        "Ground truth from `crease synth --truth`: degree error, corner distances and \
-         covered sharp-edge length go into the report's sharp_graph"
+        "Ground truth: a `crease synth --truth` .json, or a mesh (.obj, .ply, .stl; its \
+         edges with a dihedral angle below 140° are the sharp edges, τ from this volume's \
+         grid). Degree error, matched corners, covered and spurious sharp-edge length, \
+         surface distance and folded triangles go into the report's sharp_graph.truth"
     ))
 )]
 pub struct ExtractArgs {
@@ -133,9 +136,12 @@ pub fn run(args: ExtractArgs) -> Result<()> {
     if let Some(p) = &args.preview {
         super::render::check_preview(&args.output, p)?;
     }
-    let truth = args.sharp.read_truth()?;
     let mut src = args.input.open()?;
     let info = src.info().clone();
+    let frame = VoxelFrame::new(info.grid.origin, info.grid.spacing).ok();
+    let truth = args
+        .sharp
+        .read_truth(frame, "the volume's spacing is not positive")?;
     let mut grad_src = match &args.gradients {
         Some(g) => Some(crease::volume::open(g, &Default::default())?),
         None => None,
@@ -157,13 +163,25 @@ pub fn run(args: ExtractArgs) -> Result<()> {
             .and_then(BackgroundFinder::spawn)
         })
         .transpose()?;
+    // The surface score sees every vertex and triangle as they are written.
+    let mut scorer = truth
+        .as_ref()
+        .map(|t| SurfaceScorer::new(t, DEFAULT_MEMORY_BUDGET / 2, args.temp_dir.clone()));
     let mut tee;
+    let mut tee2;
     let out: &mut dyn MeshSink = match finder.as_mut() {
         Some(f) => {
             tee = TeeSink::new(sink.as_mut(), f);
             &mut tee
         }
         None => sink.as_mut(),
+    };
+    let out: &mut dyn MeshSink = match scorer.as_mut() {
+        Some(s) => {
+            tee2 = TeeSink::new(out, s);
+            &mut tee2
+        }
+        None => out,
     };
     let report = extract(
         src.as_mut(),
@@ -178,9 +196,19 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         write_edges(path, g)?;
     }
     let comparison = match (&truth, &graph) {
-        (Some(t), Some(g)) => Some(compare_with_truth(g, t)?),
+        (Some(t), Some(g)) => {
+            let mut c = compare_graph(g, t);
+            c.surface = scorer.as_ref().map(SurfaceScorer::score);
+            Some(c)
+        }
         _ => None,
     };
+    // The non-paper figure beside the paper's: 3-cycles of sharp edges cut.
+    let cut = graph.as_ref().filter(|g| g.selective).map(|g| {
+        let c = g.with_triangles_cut();
+        let error = truth.as_ref().map(|t| compare_graph(&c, t).degree_error);
+        (c, error)
+    });
     let quiet = args.progress.quiet;
     if report.mesh.triangles == 0 && !quiet {
         let why = if report.mesh.active_cubes > 0 {
@@ -196,13 +224,24 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         );
     }
     if let Some(path) = &args.report {
-        let sharp = graph.as_ref().map(|g| (g, comparison.as_ref()));
-        write_report(path, &info, &params, &args, &report, sharp)?;
+        let sharp = graph.as_ref().map(|g| {
+            let mut v = g.report_json(comparison.as_ref());
+            if let Some((c, error)) = &cut {
+                v["cut_triangles"] = json!({
+                    "note": "longest edge of every 3-cycle of sharp edges removed: not the paper's SELECTIVEFINDSHARP",
+                    "edges": c.edges.len(),
+                    "degree": c.degrees(),
+                    "degree_error": error,
+                });
+            }
+            v
+        });
+        write_report(path, &info, &params, &args, &report, graph.as_ref(), sharp)?;
     }
     if !quiet {
         print_summary(&args, &report);
         if let Some(g) = &graph {
-            print_graph_summary(&args, g, comparison.as_ref());
+            print_graph_summary(&args, g, comparison.as_ref(), cut.as_ref());
         }
     }
     if let Some(p) = &args.preview {
@@ -326,11 +365,12 @@ fn write_report(
     params: &ExtractParams,
     args: &ExtractArgs,
     r: &ExtractReport,
-    sharp: Option<(&SharpGraph, Option<&TruthComparison>)>,
+    graph: Option<&SharpGraph>,
+    sharp: Option<serde_json::Value>,
 ) -> Result<()> {
     let g = &info.grid;
     let mut mesh = serde_json::to_value(r.mesh).map_err(|e| Error::Other(e.to_string()))?;
-    if let Some((graph, _)) = sharp {
+    if let Some(graph) = graph {
         mesh["non_manifold_edges"] = graph.mesh.non_manifold_edges.into();
     }
     let value = json!({
@@ -354,7 +394,7 @@ fn write_report(
         },
         "gradients": r.gradients,
         "mesh": mesh,
-        "sharp_graph": sharp.map(|(graph, truth)| graph.report_json(truth)),
+        "sharp_graph": sharp,
         "selection": r.selection,
         "nan_voxels": r.nan_voxels,
         "data_range": [r.data_min, r.data_max],
@@ -390,7 +430,12 @@ fn print_summary(args: &ExtractArgs, r: &ExtractReport) {
     );
 }
 
-fn print_graph_summary(args: &ExtractArgs, g: &SharpGraph, truth: Option<&TruthComparison>) {
+fn print_graph_summary(
+    args: &ExtractArgs,
+    g: &SharpGraph,
+    truth: Option<&TruthComparison>,
+    cut: Option<&(SharpGraph, Option<u64>)>,
+) {
     let d = g.degrees();
     let error = truth.map_or(String::new(), |t| {
         format!("; degree error {} against the truth", t.degree_error)
@@ -409,4 +454,18 @@ fn print_graph_summary(args: &ExtractArgs, g: &SharpGraph, truth: Option<&TruthC
         d.deg3,
         d.gt3
     );
+    if let Some((c, error)) = cut {
+        let d = c.degrees();
+        let error = error.map_or(String::new(), |e| format!(", degree error {e}"));
+        eprintln!(
+            "crease: with the longest edge of each sharp 3-cycle cut (not the paper's): \
+             degree 1: {}, 3: {}, >3: {}{error}",
+            d.deg1, d.deg3, d.gt3
+        );
+    }
+    if let Some(t) = truth {
+        for line in super::edges::truth_text(t).lines() {
+            eprintln!("crease: {line}");
+        }
+    }
 }

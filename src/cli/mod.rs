@@ -12,8 +12,7 @@ mod render;
 mod synth;
 
 use clap::{Args, Parser, Subcommand};
-use crease::mesh::sharp_edges::{SharpEdgeParams, DEFAULT_SHARP_ANGLE_DEG};
-use crease::synth::GroundTruth;
+use crease::mesh::sharp_edges::{SharpEdgeParams, Truth, VoxelFrame, DEFAULT_SHARP_ANGLE_DEG};
 use crease::volume::{Dtype, Endian, RawLayout};
 use crease::{Error, Result};
 use std::path::PathBuf;
@@ -263,8 +262,10 @@ pub struct SharpEdgeArgs {
     /// FINDSHARP: do not require both endpoints to be flagged sharp.
     #[arg(long)]
     pub no_selective: bool,
-    /// Ground truth from `crease synth --truth`: degree error, corner distances
-    /// and the share of true sharp-edge length covered.
+    /// Ground truth: a `crease synth --truth` .json, or a mesh (.obj, .ply, .stl;
+    /// sharp edges = its edges with a dihedral angle below 140°). Degree error,
+    /// matched corners, covered and spurious sharp-edge length, surface distance
+    /// and folded triangles.
     #[arg(long)]
     pub truth: Option<PathBuf>,
 }
@@ -282,9 +283,14 @@ impl SharpEdgeArgs {
         }
     }
 
-    /// The `--truth` ground truth, read now (`None` without the flag).
-    pub fn read_truth(&self) -> Result<Option<GroundTruth>> {
-        self.truth.as_ref().map(GroundTruth::read).transpose()
+    /// The `--truth` ground truth, read now (`None` without the flag). A mesh
+    /// truth is measured on `frame` (the volume's grid); without one the error
+    /// says `how` to give the voxel size.
+    pub fn read_truth(&self, frame: Option<VoxelFrame>, how: &str) -> Result<Option<Truth>> {
+        self.truth
+            .as_ref()
+            .map(|p| Truth::read(p, frame, how))
+            .transpose()
     }
 }
 

@@ -10,7 +10,13 @@
 //! re-indexed — with its [`DegreeCounts`] and mesh-wide [`MeshEdgeStats`]
 //! (boundary and non-manifold edges); [`write_edges`] writes it as `.ply`,
 //! `.obj`, `.vtk`, `.vtp` or the geomview `.line` of the authors' tools, and
-//! [`compare_with_truth`] measures it against a `crease synth` ground truth.
+//! [`compare_graph`] measures it against a [`Truth`] (a `crease synth` ground
+//! truth or a triangle mesh), with [`SurfaceScorer`] scoring the mesh itself.
+//!
+//! The graph is the paper's: degrees are counted on every sharp edge found.
+//! [`SharpEdgeParams::cut_triangles`] / [`SharpGraph::with_triangles_cut`]
+//! give a second, non-paper figure with the longest edge of every sharp
+//! 3-cycle removed.
 //!
 //! **Dihedral angle on the mesh** (paper Section 2: the angle ∠(η₁, −η₂) between
 //! one patch's normal and the other's reversed): for a mesh edge shared by two
@@ -36,12 +42,20 @@
 //! plus 17 bytes per graph vertex): a small fraction of the mesh normally, but
 //! FINDSHARP on a noisy mesh may keep most of its edges.
 
+mod surface;
 pub(crate) mod table;
 mod truth;
+mod truth_mesh;
 pub(crate) mod vertices;
 mod write;
 
-pub use truth::{compare_with_truth, CornerMatch, TruthComparison, COVER_RADIUS_VOXELS};
+pub use surface::{SurfaceScore, SurfaceScorer};
+pub use truth::{
+    compare_graph, compare_with_truth, CornerMatch, TrueCorner, TrueSurface, Truth,
+    TruthComparison, VoxelFrame, COVER_RADIUS_VOXELS, MATCH_RADIUS_VOXELS,
+    SPURIOUS_RADIUS_VOXELS, TRUTH_MESH_SHARP_ANGLE_DEG,
+};
+pub use truth_mesh::{MeshData, TruthMesh};
 pub use write::{check_edges_path, write_edges, EdgeFormat, EDGE_EXTENSIONS};
 
 use super::{MeshSink, PlyReader, MAX_VERTICES};
@@ -68,6 +82,10 @@ pub struct SharpEdgeParams {
     pub sharp_angle_deg: f64,
     /// SELECTIVEFINDSHARP: both endpoints must be MERGESHARP-sharp (class ≥ 1).
     pub selective: bool,
+    /// Not the paper's: drop the longest edge of every 3-cycle of sharp edges
+    /// before the degrees are counted (see [`SharpGraph::with_triangles_cut`]).
+    /// Off by default; `crease edges --cut-triangles` turns it on.
+    pub cut_triangles: bool,
     /// Bytes of memory for vertices and the edge table (the spill files are
     /// sized from it).
     pub memory_budget: u64,
@@ -85,6 +103,7 @@ impl Default for SharpEdgeParams {
         SharpEdgeParams {
             sharp_angle_deg: DEFAULT_SHARP_ANGLE_DEG,
             selective: true,
+            cut_triangles: false,
             memory_budget: DEFAULT_MEMORY_BUDGET,
             temp_dir: None,
             threads: 1,
@@ -176,9 +195,12 @@ impl DegreeCounts {
         c
     }
 
-    /// The degree error of architecture §5: deg1 + |deg3 − true3| + |deg>3 − true>3|.
+    /// The degree error of architecture §5, |deg1 − true1| + |deg3 − true3| +
+    /// |deg>3 − true>3|: true1 is 0 for a closed solid (`crease synth`), so
+    /// this is the paper's deg1 + |deg3 − true3| + |deg>3 − true>3|; a mesh
+    /// truth whose sharp edges end in a smooth blend has true1 > 0.
     pub fn degree_error(&self, expected: &ExpectedDegree) -> u64 {
-        self.deg1
+        self.deg1.abs_diff(expected.deg1 as u64)
             + self.deg3.abs_diff(expected.deg3 as u64)
             + self.gt3.abs_diff(expected.gt3 as u64)
     }
@@ -191,6 +213,8 @@ pub struct SharpGraph {
     pub sharp_angle_deg: f64,
     /// True for SELECTIVEFINDSHARP.
     pub selective: bool,
+    /// True if the longest edge of every sharp 3-cycle was cut (not the paper's).
+    pub cut_triangles: bool,
     /// Positions of the graph's vertices (world units).
     pub positions: Vec<[f32; 3]>,
     /// Their MERGESHARP classes (the PLY `sharp` values; 0 without flags).
@@ -222,12 +246,23 @@ impl SharpGraph {
         DegreeCounts::from_degrees(&self.vertex_degrees())
     }
 
+    /// The same graph with the longest edge of every 3-cycle of sharp edges
+    /// removed (not the paper's SELECTIVEFINDSHARP, which counts degrees on the
+    /// plain graph; kept as a second figure, `--cut-triangles`).
+    pub fn with_triangles_cut(&self) -> SharpGraph {
+        let mut g = self.clone();
+        cut_triangle_shortcuts(&mut g.edges, &g.positions);
+        g.cut_triangles = true;
+        g
+    }
+
     /// The report's `sharp_graph` object (architecture §3), with the truth
     /// comparison when there is one.
     pub fn report_json(&self, truth: Option<&TruthComparison>) -> serde_json::Value {
         let mut v = serde_json::json!({
             "sharp_angle_deg": self.sharp_angle_deg,
             "selective": self.selective,
+            "triangles_cut": self.cut_triangles,
             "edges": self.edges.len(),
             "vertices": self.positions.len(),
             "degree": self.degrees(),
@@ -532,13 +567,34 @@ pub fn find_sharp_edges_in_ply<R: BufRead>(
     reader: &mut PlyReader<R>,
     params: &SharpEdgeParams,
 ) -> Result<SharpGraph> {
+    find_sharp_edges_in_ply_with(reader, params, None)
+}
+
+/// [`find_sharp_edges_in_ply`], also passing every vertex and triangle to
+/// `also` (a [`SurfaceScorer`], say) in the same single read. The triangle
+/// count `also` is told in `begin` is the PLY's face count (a polygon face is
+/// several triangles).
+pub fn find_sharp_edges_in_ply_with<R: BufRead>(
+    reader: &mut PlyReader<R>,
+    params: &SharpEdgeParams,
+    mut also: Option<&mut dyn MeshSink>,
+) -> Result<SharpGraph> {
     let mut f = SharpEdgeFinder::new(params.clone())?;
     f.start(reader.n_vertices(), reader.n_faces())?;
+    if let Some(a) = also.as_mut() {
+        a.begin(reader.n_vertices(), reader.n_faces())?;
+    }
     while let Some(v) = reader.next_vertex()? {
         f.add_vertex(v.pos, v.sharp)?;
+        if let Some(a) = also.as_mut() {
+            a.vertex(v.pos, v.sharp)?;
+        }
     }
     let mut batch = Vec::with_capacity(BATCH_ITEMS);
     while let Some(t) = reader.next_triangle()? {
+        if let Some(a) = also.as_mut() {
+            a.triangle(t)?;
+        }
         batch.push(t);
         if batch.len() == BATCH_ITEMS {
             f.add_triangles(&batch)?;
@@ -546,6 +602,9 @@ pub fn find_sharp_edges_in_ply<R: BufRead>(
         }
     }
     f.add_triangles(&batch)?;
+    if let Some(a) = also.as_mut() {
+        a.finish()?;
+    }
     f.finish_graph()
 }
 
@@ -872,12 +931,13 @@ fn build_graph(
             *v = ids.binary_search(v).map(|k| k as u32).unwrap_or(0);
         }
     }
-    if params.selective {
+    if params.cut_triangles {
         cut_triangle_shortcuts(&mut edges, &positions);
     }
     Ok(SharpGraph {
         sharp_angle_deg: params.sharp_angle_deg,
         selective: params.selective,
+        cut_triangles: params.cut_triangles,
         positions,
         classes,
         source_ids: ids,
@@ -1011,9 +1071,10 @@ mod tests {
             [0.0, 0.0, 2.0],
         ];
         let tris = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
-        let build = |selective: bool| {
+        let build = |selective: bool, cut_triangles: bool| {
             let mut f = SharpEdgeFinder::new(SharpEdgeParams {
                 selective,
+                cut_triangles,
                 ..SharpEdgeParams::default()
             })
             .unwrap();
@@ -1026,8 +1087,13 @@ mod tests {
             }
             f.finish_graph().unwrap()
         };
-        assert_eq!(build(false).edges.len(), 6, "FINDSHARP keeps every edge");
-        let g = build(true);
+        assert_eq!(build(false, false).edges.len(), 6, "FINDSHARP keeps every edge");
+        // The paper's SELECTIVEFINDSHARP does not cut: four vertices of degree 3.
+        let plain = build(true, false);
+        assert_eq!(plain.edges.len(), 6);
+        assert_eq!(plain.degrees().deg3, 4);
+        assert_eq!(plain.with_triangles_cut().edges, vec![[0, 1], [0, 2], [0, 3]]);
+        let g = build(true, true);
         // Longest edge of each face: (1,2) = 5 of two faces, (1,3) = 4.47,
         // (2,3) = 3.61; (0,1), (0,2), (0,3) stay, a star without a triangle.
         assert_eq!(g.edges, vec![[0, 1], [0, 2], [0, 3]]);

@@ -1,35 +1,266 @@
-//! The sharp-edge graph against a `crease synth` ground truth (architecture §5):
-//! the degree error, each true corner's distance to the nearest graph vertex of
-//! degree ≥ 3, and the share of the true sharp-edge length that lies within half
-//! a voxel of a sharp mesh edge.
+//! The sharp-edge graph against a ground truth (architecture §5): a `crease
+//! synth` truth (`.json`) or a triangle mesh (`.obj`, `.ply`, `.stl`: a CAD
+//! part, see `truth_mesh.rs`).
+//!
+//! * the paper's degree error |deg1 − true1| + |deg3 − true3| + |deg>3 − true>3|
+//!   (true1 = 0 for a closed synth solid, which makes it deg1 + …);
+//! * each true corner's distance to the nearest graph vertex of its kind (degree
+//!   ≥ 3, or degree 1 for a true end), and a one-to-one matching within
+//!   [`MATCH_RADIUS_VOXELS`]: all (corner, vertex) pairs that close, closest
+//!   first, each corner and vertex used once — so a false degree-3 vertex far
+//!   from a missing corner does not cancel it as it does in the degree error;
+//!   graph vertices of degree ≠ 2 left unmatched are counted;
+//! * recall: the share of the true sharp-edge length within
+//!   [`COVER_RADIUS_VOXELS`] of a sharp mesh edge; and precision: the graph's
+//!   edge length farther than [`SPURIOUS_RADIUS_VOXELS`] from every true sharp
+//!   edge (spurious), absolute and as a share of the graph's length.
 //!
 //! Distances in voxels are measured after τ, the map of the grid to the unit
 //! grid (x/sx, y/sy, z/sz), as every distance of the paper is; on anisotropic
-//! grids "half a voxel" is thus half a voxel along each axis. The truth's
-//! polylines are sampled at most 0.05 voxel apart (midpoints of equal pieces,
-//! each weighted by its world length); each sample looks up the sharp segments
-//! near it in a spatial hash of unit cells, into which every segment was
-//! inserted along its length with the search radius as margin.
+//! grids "half a voxel" is thus half a voxel along each axis. Lengths are
+//! world lengths. Polylines are sampled at most 0.05 voxel apart (midpoints of
+//! equal pieces, each weighted by its world length); each sample looks up the
+//! segments near it in a spatial hash of unit cells, into which every segment
+//! was inserted along its length with the search radius as margin.
 
-use super::{DegreeCounts, SharpGraph};
+use super::truth_mesh::{MeshData, TruthMesh};
+use super::{DegreeCounts, SharpEdgeFinder, SharpEdgeParams, SharpGraph};
 use crate::error::{Error, Result};
-use crate::synth::{ExpectedDegree, GroundTruth};
+use crate::synth::{ExpectedDegree, Geometry, GroundTruth};
 use serde::Serialize;
 use std::collections::HashMap;
+use std::path::Path;
 
 /// A true sharp edge counts as covered within this distance (voxels, after τ).
 pub const COVER_RADIUS_VOXELS: f64 = 0.5;
-/// Largest distance between two samples of a true edge (voxels).
+/// A graph vertex matches a true corner within this distance (voxels, after τ).
+pub const MATCH_RADIUS_VOXELS: f64 = 0.5;
+/// A graph edge is spurious farther than this from every true sharp edge.
+pub const SPURIOUS_RADIUS_VOXELS: f64 = 0.5;
+/// Largest distance between two samples of a polyline (voxels).
 const SAMPLE_STEP_VOXELS: f64 = 0.05;
+/// Dihedral angle below which an edge of a truth mesh is sharp (the paper's).
+pub const TRUTH_MESH_SHARP_ANGLE_DEG: f64 = 140.0;
 
-/// One true corner and the graph vertex of degree ≥ 3 nearest to it.
+/// τ: world → unit grid, (p − origin) / spacing per axis.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct VoxelFrame {
+    /// World position of voxel (0, 0, 0).
+    pub origin: [f64; 3],
+    /// Voxel spacing along x, y, z (world units).
+    pub spacing: [f64; 3],
+}
+
+impl VoxelFrame {
+    /// A frame; an error unless the spacing is three positive finite numbers.
+    pub fn new(origin: [f64; 3], spacing: [f64; 3]) -> Result<Self> {
+        if !spacing.iter().all(|s| s.is_finite() && *s > 0.0) {
+            return Err(Error::input(
+                "ground truth",
+                format!("spacing {spacing:?} must be three positive numbers"),
+            ));
+        }
+        Ok(VoxelFrame { origin, spacing })
+    }
+
+    /// τ of a world point.
+    pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
+        [0, 1, 2].map(|d| (p[d] - self.origin[d]) / self.spacing[d])
+    }
+
+    fn apply32(&self, p: [f32; 3]) -> [f64; 3] {
+        self.apply(p.map(f64::from))
+    }
+
+    /// The smallest of the three spacings.
+    pub fn min_spacing(&self) -> f64 {
+        self.spacing[0].min(self.spacing[1]).min(self.spacing[2])
+    }
+}
+
+/// A true corner, or the free end of a true sharp edge (`edges` = 1).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TrueCorner {
+    /// World position.
+    pub position: [f64; 3],
+    /// Sharp edges meeting there.
+    pub edges: usize,
+}
+
+/// The true surface a mesh is measured against.
+#[derive(Clone, Debug)]
+pub enum TrueSurface {
+    /// A `crease synth` solid with its exact signed distance (world units).
+    Solid(Geometry),
+    /// A triangle mesh in τ space.
+    Mesh(TruthMesh),
+}
+
+/// Everything a reconstruction is scored against, from either kind of truth.
+#[derive(Clone, Debug)]
+pub struct Truth {
+    /// `synth` or `mesh`.
+    pub kind: &'static str,
+    /// τ of the volume.
+    pub frame: VoxelFrame,
+    /// Corners (and, for a mesh truth, free ends of sharp edges).
+    pub corners: Vec<TrueCorner>,
+    /// Sharp edges as world polylines.
+    pub sharp_edges: Vec<Vec<[f64; 3]>>,
+    /// Degree counts a perfect graph has.
+    pub expected_degree: ExpectedDegree,
+    /// The true surface.
+    pub surface: TrueSurface,
+}
+
+impl Truth {
+    /// The truth of a `crease synth` volume (τ from the truth's own grid).
+    pub fn from_ground_truth(t: &GroundTruth) -> Result<Self> {
+        Ok(Truth {
+            kind: "synth",
+            frame: VoxelFrame::new(t.origin, t.spacing)?,
+            corners: t
+                .corners
+                .iter()
+                .map(|c| TrueCorner {
+                    position: c.position,
+                    edges: c.edges,
+                })
+                .collect(),
+            sharp_edges: t.sharp_edges.iter().map(|e| e.polyline.clone()).collect(),
+            expected_degree: t.expected_degree,
+            surface: TrueSurface::Solid(t.geometry.clone()),
+        })
+    }
+
+    /// The truth of a triangle mesh measured on the grid `frame`: its sharp
+    /// edges are its edges with a dihedral angle below 140° (FINDSHARP), its
+    /// corners the vertices where that graph has degree ≠ 2 (degree 1: a sharp
+    /// edge ending in a smooth blend), its surface the mesh.
+    pub fn from_mesh(mesh: &MeshData, frame: VoxelFrame) -> Result<Self> {
+        let mut f = SharpEdgeFinder::new(SharpEdgeParams {
+            sharp_angle_deg: TRUTH_MESH_SHARP_ANGLE_DEG,
+            selective: false,
+            ..SharpEdgeParams::default()
+        })?;
+        f.start(mesh.vertices.len() as u64, mesh.triangles.len() as u64)?;
+        for v in &mesh.vertices {
+            f.add_vertex(v.map(|c| c as f32), 0)?;
+        }
+        f.add_triangles(&mesh.triangles)?;
+        let g = f.finish_graph()?;
+        let world = |i: u32| mesh.vertices[g.source_ids[i as usize] as usize];
+        let degrees = g.vertex_degrees();
+        let corners: Vec<TrueCorner> = (0..degrees.len())
+            .filter(|&i| degrees[i] != 2 && degrees[i] > 0)
+            .map(|i| TrueCorner {
+                position: world(i as u32),
+                edges: degrees[i] as usize,
+            })
+            .collect();
+        let d = DegreeCounts::from_degrees(&degrees);
+        Ok(Truth {
+            kind: "mesh",
+            frame,
+            corners,
+            sharp_edges: g.edges.iter().map(|e| vec![world(e[0]), world(e[1])]).collect(),
+            expected_degree: ExpectedDegree {
+                deg1: d.deg1 as usize,
+                deg3: d.deg3 as usize,
+                gt3: d.gt3 as usize,
+            },
+            surface: TrueSurface::Mesh(TruthMesh::new(mesh, &frame)),
+        })
+    }
+
+    /// Reads `--truth PATH`: a `crease synth` `.json`, or a mesh (`.obj`,
+    /// `.ply`, `.stl`), which needs the volume's `frame` (a usage error
+    /// naming `how` — how to give the voxel size — otherwise).
+    pub fn read(path: &Path, frame: Option<VoxelFrame>, how: &str) -> Result<Self> {
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase())
+            .unwrap_or_default();
+        match ext.as_str() {
+            "json" => Self::from_ground_truth(&GroundTruth::read(path)?),
+            "obj" | "ply" | "stl" => {
+                let frame = frame.ok_or_else(|| {
+                    Error::Usage(format!(
+                        "--truth {}: a mesh truth is measured in voxels, so it needs the                          voxel size: {how}",
+                        path.display()
+                    ))
+                })?;
+                Self::from_mesh(&MeshData::read(path)?, frame)
+            }
+            _ => Err(Error::Usage(format!(
+                "--truth {}: give a `crease synth --truth` .json or a mesh (.obj, .ply, .stl)",
+                path.display()
+            ))),
+        }
+    }
+
+    /// How surface distances are measured, for the report.
+    pub fn distance_units(&self) -> &'static str {
+        match self.surface {
+            TrueSurface::Solid(_) => "world distance / smallest spacing",
+            TrueSurface::Mesh(_) => "voxels after tau (per-axis)",
+        }
+    }
+
+    /// Distance (voxels, see [`Truth::distance_units`]) from a world point to
+    /// the true surface.
+    pub fn surface_distance_voxels(&self, p: [f64; 3]) -> f64 {
+        match &self.surface {
+            TrueSurface::Solid(g) => g.signed_distance(p).abs() / self.frame.min_spacing(),
+            TrueSurface::Mesh(m) => m
+                .nearest(self.frame.apply(p))
+                .map_or(f64::INFINITY, |(d, _)| d),
+        }
+    }
+
+    /// True if the triangle `t` (world, right-hand normal) faces against the
+    /// true outward normal at its centroid: the signed distance's gradient by
+    /// central differences (synth; world space), or the nearest truth
+    /// triangle's normal (mesh; τ space). `None` for a zero-area triangle.
+    pub fn folded(&self, t: [[f64; 3]; 3]) -> Option<bool> {
+        let c = [0, 1, 2].map(|d| (t[0][d] + t[1][d] + t[2][d]) / 3.0);
+        match &self.surface {
+            TrueSurface::Solid(g) => {
+                let n = cross(sub(t[1], t[0]), sub(t[2], t[0]));
+                if len(n) == 0.0 {
+                    return None;
+                }
+                let h = 0.05 * self.frame.min_spacing();
+                let grad = [0, 1, 2].map(|d| {
+                    let (mut a, mut b) = (c, c);
+                    a[d] += h;
+                    b[d] -= h;
+                    g.signed_distance(a) - g.signed_distance(b)
+                });
+                Some(dot(n, grad) < 0.0)
+            }
+            TrueSurface::Mesh(m) => {
+                let u = t.map(|p| self.frame.apply(p));
+                let n = cross(sub(u[1], u[0]), sub(u[2], u[0]));
+                if len(n) == 0.0 {
+                    return None;
+                }
+                let (_, k) = m.nearest(self.frame.apply(c))?;
+                Some(dot(n, m.normal(k)) < 0.0)
+            }
+        }
+    }
+}
+
+/// One true corner, the graph vertex of its kind nearest to it, and whether
+/// the one-to-one matching paired them.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct CornerMatch {
     /// The corner (world).
     pub position: [f64; 3],
-    /// Sharp edges meeting at the true corner.
+    /// Sharp edges meeting at the true corner (1: a free end).
     pub edges: usize,
-    /// The nearest graph vertex of degree ≥ 3 (world), if the graph has one.
+    /// The nearest graph vertex of degree ≥ 3 (degree 1 for a free end), world.
     pub nearest: Option<[f32; 3]>,
     /// Its degree.
     pub nearest_degree: Option<u32>,
@@ -37,23 +268,35 @@ pub struct CornerMatch {
     pub distance: Option<f64>,
     /// Distance to it in voxels (after τ); the nearest is chosen by this.
     pub distance_voxels: Option<f64>,
+    /// Distance (voxels) to the vertex the matching gave it, if any.
+    pub matched_distance_voxels: Option<f64>,
 }
 
-/// How a sharp-edge graph compares with the ground truth.
+/// How a sharp-edge graph (and, when scored, the mesh) compares with the truth.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TruthComparison {
+    /// `synth` or `mesh`.
+    pub truth_kind: String,
     /// Degree counts a perfect graph has.
     pub expected_degree: ExpectedDegree,
     /// The graph's degree counts.
     pub degree: DegreeCounts,
-    /// deg1 + |deg3 − true3| + |deg>3 − true>3| (architecture §5).
+    /// |deg1 − true1| + |deg3 − true3| + |deg>3 − true>3| (architecture §5).
     pub degree_error: u64,
-    /// Every true corner with its nearest graph vertex of degree ≥ 3.
+    /// Every true corner with its nearest graph vertex of its kind.
     pub corners: Vec<CornerMatch>,
-    /// Largest corner distance (voxels); `None` without corners or such vertices.
+    /// Largest nearest-corner distance (voxels); `None` without corners or such vertices.
     pub corner_distance_max_voxels: Option<f64>,
-    /// Mean corner distance (voxels).
+    /// Mean nearest-corner distance (voxels).
     pub corner_distance_mean_voxels: Option<f64>,
+    /// True corners matched one-to-one within [`MATCH_RADIUS_VOXELS`].
+    pub corners_matched: usize,
+    /// True corners left without a match.
+    pub corners_missed: usize,
+    /// Graph vertices of degree ≠ 2 not matched to a true corner.
+    pub unmatched_graph_vertices: usize,
+    /// The matching radius (voxels).
+    pub match_radius_voxels: f64,
     /// Total length of the true sharp edges (world, as sampled).
     pub edge_length: f64,
     /// The part of it within [`COVER_RADIUS_VOXELS`] of a sharp mesh edge.
@@ -62,15 +305,32 @@ pub struct TruthComparison {
     pub edge_length_share: Option<f64>,
     /// The coverage radius used (voxels).
     pub cover_radius_voxels: f64,
+    /// Total length of the graph's edges (world).
+    pub graph_edge_length: f64,
+    /// The part of it farther than [`SPURIOUS_RADIUS_VOXELS`] from every true sharp edge.
+    pub spurious_edge_length: f64,
+    /// `spurious_edge_length / graph_edge_length`; `None` for an empty graph.
+    pub spurious_edge_share: Option<f64>,
+    /// The spurious radius used (voxels).
+    pub spurious_radius_voxels: f64,
+    /// Distance of the mesh to the true surface and folded triangles, when the
+    /// mesh's triangles were scored (`crease extract`, `crease edges`, `compare`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub surface: Option<super::surface::SurfaceScore>,
 }
 
-/// Compares `graph` with `truth` (see the module comment). An error only if the
-/// truth's spacing is not positive and finite.
+/// Compares `graph` with a `crease synth` truth (see the module comment). An
+/// error only if the truth's spacing is not positive and finite.
 pub fn compare_with_truth(graph: &SharpGraph, truth: &GroundTruth) -> Result<TruthComparison> {
-    let tau = Tau::new(truth)?;
+    Ok(compare_graph(graph, &Truth::from_ground_truth(truth)?))
+}
+
+/// Compares `graph` with `truth` (see the module comment); no surface score.
+pub fn compare_graph(graph: &SharpGraph, truth: &Truth) -> TruthComparison {
+    let tau = &truth.frame;
     let degrees = graph.vertex_degrees();
     let degree = DegreeCounts::from_degrees(&degrees);
-    let corners = match_corners(graph, &degrees, truth, &tau);
+    let corners = match_corners(graph, &degrees, truth);
     let dists: Vec<f64> = corners.iter().filter_map(|c| c.distance_voxels).collect();
     let (max, mean) = if dists.is_empty() {
         (None, None)
@@ -80,47 +340,51 @@ pub fn compare_with_truth(graph: &SharpGraph, truth: &GroundTruth) -> Result<Tru
             Some(dists.iter().sum::<f64>() / dists.len() as f64),
         )
     };
-    let (length, covered) = edge_coverage(graph, truth, &tau);
-    Ok(TruthComparison {
+    let matched = corners
+        .iter()
+        .filter(|c| c.matched_distance_voxels.is_some())
+        .count();
+    let odd = degrees.iter().filter(|&&d| d != 0 && d != 2).count();
+    let graph_segments: Vec<([f64; 3], [f64; 3])> = graph
+        .edges
+        .iter()
+        .map(|e| {
+            (
+                graph.positions[e[0] as usize].map(f64::from),
+                graph.positions[e[1] as usize].map(f64::from),
+            )
+        })
+        .collect();
+    let truth_segments: Vec<([f64; 3], [f64; 3])> = truth
+        .sharp_edges
+        .iter()
+        .flat_map(|p| p.windows(2).map(|w| (w[0], w[1])))
+        .collect();
+    let (length, covered) = near_length(&truth_segments, &graph_segments, tau, COVER_RADIUS_VOXELS);
+    let (graph_length, near) =
+        near_length(&graph_segments, &truth_segments, tau, SPURIOUS_RADIUS_VOXELS);
+    let spurious = (graph_length - near).max(0.0);
+    TruthComparison {
+        truth_kind: truth.kind.to_string(),
         expected_degree: truth.expected_degree,
         degree,
         degree_error: degree.degree_error(&truth.expected_degree),
         corners,
         corner_distance_max_voxels: max,
         corner_distance_mean_voxels: mean,
+        corners_matched: matched,
+        corners_missed: truth.corners.len() - matched,
+        unmatched_graph_vertices: odd - matched,
+        match_radius_voxels: MATCH_RADIUS_VOXELS,
         edge_length: length,
         edge_length_covered: covered,
         edge_length_share: (length > 0.0).then(|| (covered / length).min(1.0)),
         cover_radius_voxels: COVER_RADIUS_VOXELS,
-    })
-}
-
-/// τ: world → unit grid.
-struct Tau {
-    origin: [f64; 3],
-    spacing: [f64; 3],
-}
-
-impl Tau {
-    fn new(truth: &GroundTruth) -> Result<Self> {
-        if !truth.spacing.iter().all(|s| s.is_finite() && *s > 0.0) {
-            return Err(Error::input(
-                "ground truth",
-                format!("spacing {:?} must be three positive numbers", truth.spacing),
-            ));
-        }
-        Ok(Tau {
-            origin: truth.origin,
-            spacing: truth.spacing,
-        })
-    }
-
-    fn apply(&self, p: [f64; 3]) -> [f64; 3] {
-        [0, 1, 2].map(|d| (p[d] - self.origin[d]) / self.spacing[d])
-    }
-
-    fn apply32(&self, p: [f32; 3]) -> [f64; 3] {
-        self.apply(p.map(f64::from))
+        graph_edge_length: graph_length,
+        spurious_edge_length: spurious,
+        spurious_edge_share: (graph_length > 0.0).then(|| (spurious / graph_length).min(1.0)),
+        spurious_radius_voxels: SPURIOUS_RADIUS_VOXELS,
+        surface: None,
     }
 }
 
@@ -132,6 +396,14 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
 fn len(a: [f64; 3]) -> f64 {
     dot(a, a).sqrt()
 }
@@ -140,23 +412,39 @@ fn lerp(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
     [0, 1, 2].map(|d| a[d] + t * (b[d] - a[d]))
 }
 
-/// For each true corner, the nearest (after τ) graph vertex of degree ≥ 3.
-fn match_corners(
-    graph: &SharpGraph,
-    degrees: &[u32],
-    truth: &GroundTruth,
-    tau: &Tau,
-) -> Vec<CornerMatch> {
-    let hubs: Vec<usize> = (0..degrees.len()).filter(|&i| degrees[i] >= 3).collect();
-    truth
+/// A true corner's kind of graph vertex: degree 1 for a free end, else ≥ 3.
+fn same_kind(corner_edges: usize, degree: u32) -> bool {
+    if corner_edges == 1 {
+        degree == 1
+    } else {
+        degree >= 3
+    }
+}
+
+/// For each true corner, the nearest (after τ) graph vertex of its kind, and
+/// the greedy one-to-one matching within [`MATCH_RADIUS_VOXELS`].
+fn match_corners(graph: &SharpGraph, degrees: &[u32], truth: &Truth) -> Vec<CornerMatch> {
+    let tau = &truth.frame;
+    let odd: Vec<usize> = (0..degrees.len())
+        .filter(|&i| degrees[i] != 0 && degrees[i] != 2)
+        .collect();
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    let mut out: Vec<CornerMatch> = truth
         .corners
         .iter()
-        .map(|c| {
+        .enumerate()
+        .map(|(ci, c)| {
             let u = tau.apply(c.position);
-            let best = hubs
-                .iter()
-                .map(|&i| (i, len(sub(tau.apply32(graph.positions[i]), u))))
-                .min_by(|a, b| a.1.total_cmp(&b.1));
+            let mut best: Option<(usize, f64)> = None;
+            for &i in odd.iter().filter(|&&i| same_kind(c.edges, degrees[i])) {
+                let d = len(sub(tau.apply32(graph.positions[i]), u));
+                if d <= MATCH_RADIUS_VOXELS {
+                    pairs.push((d, ci, i));
+                }
+                if best.is_none_or(|(_, b)| d < b) {
+                    best = Some((i, d));
+                }
+            }
             CornerMatch {
                 position: c.position,
                 edges: c.edges,
@@ -165,41 +453,49 @@ fn match_corners(
                 distance: best
                     .map(|(i, _)| len(sub(graph.positions[i].map(f64::from), c.position))),
                 distance_voxels: best.map(|(_, d)| d),
+                matched_distance_voxels: None,
             }
         })
-        .collect()
-}
-
-/// (true edge length, the part within the cover radius of a sharp segment).
-fn edge_coverage(graph: &SharpGraph, truth: &GroundTruth, tau: &Tau) -> (f64, f64) {
-    let segments: Vec<([f64; 3], [f64; 3])> = graph
-        .edges
-        .iter()
-        .map(|e| {
-            (
-                tau.apply32(graph.positions[e[0] as usize]),
-                tau.apply32(graph.positions[e[1] as usize]),
-            )
-        })
         .collect();
-    let index = SegmentIndex::new(segments, COVER_RADIUS_VOXELS);
-    let (mut total, mut covered) = (0.0, 0.0);
-    for edge in &truth.sharp_edges {
-        for w in edge.polyline.windows(2) {
-            let world = len(sub(w[1], w[0]));
-            let (a, b) = (tau.apply(w[0]), tau.apply(w[1]));
-            let pieces = (len(sub(b, a)) / SAMPLE_STEP_VOXELS).ceil().max(1.0);
-            let n = pieces as u64;
-            let hits = (0..n)
-                .filter(|&k| {
-                    index.within(lerp(a, b, (k as f64 + 0.5) / pieces), COVER_RADIUS_VOXELS)
-                })
-                .count();
-            covered += world * hits as f64 / pieces;
-            total += world;
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+    let mut used = vec![false; degrees.len()];
+    for (d, ci, vi) in pairs {
+        if out[ci].matched_distance_voxels.is_none() && !used[vi] {
+            out[ci].matched_distance_voxels = Some(d);
+            used[vi] = true;
         }
     }
-    (total, covered)
+    out
+}
+
+/// (world length of `segments`, the part of it within `radius` voxels of one
+/// of `targets`), all after τ.
+fn near_length(
+    segments: &[([f64; 3], [f64; 3])],
+    targets: &[([f64; 3], [f64; 3])],
+    tau: &VoxelFrame,
+    radius: f64,
+) -> (f64, f64) {
+    let index = SegmentIndex::new(
+        targets
+            .iter()
+            .map(|&(a, b)| (tau.apply(a), tau.apply(b)))
+            .collect(),
+        radius,
+    );
+    let (mut total, mut near) = (0.0, 0.0);
+    for &(wa, wb) in segments {
+        let world = len(sub(wb, wa));
+        let (a, b) = (tau.apply(wa), tau.apply(wb));
+        let pieces = (len(sub(b, a)) / SAMPLE_STEP_VOXELS).ceil().max(1.0);
+        let n = pieces as u64;
+        let hits = (0..n)
+            .filter(|&k| index.within(lerp(a, b, (k as f64 + 0.5) / pieces), radius))
+            .count();
+        near += world * hits as f64 / pieces;
+        total += world;
+    }
+    (total, near)
 }
 
 /// Distance from `p` to the segment `a`–`b`.
@@ -286,6 +582,7 @@ mod tests {
         SharpGraph {
             sharp_angle_deg: 140.0,
             selective: true,
+            cut_triangles: false,
             positions,
             classes: vec![1; n],
             source_ids: (0..n as u32).collect(),
