@@ -1,9 +1,13 @@
 #!/usr/bin/env bash
 # Sharp-feature quality on 13 synthetic volumes with known geometry (issue 5):
 # for each, `crease extract --truth` (paper defaults plus any extra options given)
-# and one line with the degree error, degrees 1 / 3 / >3, the share of the true
-# sharp-edge length covered, the mean corner distance and the non-manifold edges;
-# then the total degree error. Not run in CI (about 10 s).
+# and one line with the paper's degree error (SELECTIVEFINDSHARP, no 3-cycle cut),
+# degrees 1 / 3 / >3, the true corners matched one-to-one within 0.5 voxel, the
+# graph vertices of degree != 2 left unmatched, the share of the true sharp-edge
+# length covered, the share of the graph's length that is spurious (> 0.5 voxel
+# from every true edge), the largest surface distance (voxels), folded triangles,
+# the non-manifold edges and, last, the degree error with 3-cycles cut (not the
+# paper's figure); then the totals. Not run in CI (about 10 s).
 #
 # Usage: tools/quality.sh [EXTRACT_OPTION ...]   e.g. --no-corner-completion
 #   BIN=FILE   use that crease binary (default: build this checkout's release)
@@ -36,8 +40,9 @@ gen box-aniso box --dims 64,64,48 --spacing 1,1,1.5 --rotate 10,50,25 --noise 30
 gen octahedron octahedron --dims 64,64,64 --rotate 20,10,0 --noise 150
 gen cylinder cylinder --dims 64,64,64 --rotate 20,30,0 --noise 150
 gen flange flange --dims 96,96,64 --rotate 15,25,5 --noise 150
-printf '%-16s %5s %4s %4s %4s %7s %6s %3s\n' volume error deg1 deg3 gt3 covered corner nm
-total=0
+printf '%-16s %5s %4s %4s %4s %7s %5s %7s %6s %6s %4s %3s %4s\n' \
+  volume error deg1 deg3 gt3 matched unm covered spur surfmx fold nm cut
+total=0; total_cut=0; matched=0; corners=0
 for f in "$DIR"/*.nhdr; do
   n=$(basename "$f" .nhdr)
   "$BIN" extract "$f" --iso 15500 -o "$DIR/$n.ply" --truth "$DIR/$n.json" \
@@ -45,12 +50,22 @@ for f in "$DIR"/*.nhdr; do
   line=$(python3 - "$DIR/$n.report.json" "$n" <<'PY'
 import json, sys
 r = json.load(open(sys.argv[1])); s = r["sharp_graph"]; t = s["truth"]; d = s["degree"]
-cd = t.get("corner_distance_mean_voxels") or 0.0
+c = s.get("cut_triangles", {}).get("degree_error")
+m = f'{t["corners_matched"]}/{t["corners_matched"] + t["corners_missed"]}'
+sp = t["spurious_edge_share"] or 0.0
 print(f'{sys.argv[2]:16s} {s["degree_error"]:5d} {d["1"]:4d} {d["3"]:4d} {d["gt3"]:4d} '
-      f'{100 * t["edge_length_share"]:6.1f}% {cd:6.2f} {r["mesh"]["non_manifold_edges"]:3d}')
+      f'{m:>7s} {t["unmatched_graph_vertices"]:5d} {100 * t["edge_length_share"]:6.1f}% '
+      f'{100 * sp:5.1f}% {t["surface"]["distance_max_voxels"]:6.2f} '
+      f'{t["surface"]["folded_triangles"]:4d} {r["mesh"]["non_manifold_edges"]:3d} '
+      f'{"-" if c is None else c:>4}')
 PY
 )
   echo "$line"
-  total=$((total + $(echo "$line" | awk '{print $2}')))
+  set -- $line "$@"
+  total=$((total + $2)); m=${6%/*}; k=${6#*/}
+  matched=$((matched + m)); corners=$((corners + k))
+  [ "${13}" = - ] || total_cut=$((total_cut + ${13}))
+  shift 13
 done
-echo "total degree error: $total"
+echo "total degree error (paper's graph): $total; corners matched: $matched of $corners;" \
+  "with 3-cycles cut (not the paper's): $total_cut"

@@ -8,8 +8,8 @@ use super::{InputArgs, ProgressArgs};
 use clap::Args;
 use crease::grad::{GradParams, GradientMode};
 use crease::mesh::sharp_edges::{
-    compare_graph, DegreeCounts, SharpEdgeFinder, SharpEdgeParams, SurfaceScorer, TeeSink,
-    Truth, TruthComparison, VoxelFrame, DEFAULT_MEMORY_BUDGET,
+    compare_graph, DegreeCounts, SharpEdgeFinder, SharpEdgeParams, SurfaceScorer, TeeSink, Truth,
+    TruthComparison, VoxelFrame, DEFAULT_MEMORY_BUDGET,
 };
 use crease::pipeline::{extract, ExtractParams, Method};
 use crease::progress::ProgressMode;
@@ -170,12 +170,18 @@ fn print_table(rows: &[Row], iso: f32) {
     println!(
         "| gradient | method | degree 1 | degree 3 | degree >3 | total | degree error | corners matched | unmatched | spurious | surface max | folded | triangles | seconds |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!(
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+    );
     for r in rows {
         let err = r.degree_error.map_or("-".to_string(), |e| e.to_string());
         let (matched, unmatched, spurious, surface, folded) = match &r.truth {
             Some(t) => (
-                format!("{}/{}", t.corners_matched, t.corners_matched + t.corners_missed),
+                format!(
+                    "{}/{}",
+                    t.corners_matched,
+                    t.corners_matched + t.corners_missed
+                ),
                 t.unmatched_graph_vertices.to_string(),
                 t.spurious_edge_share
                     .map_or("-".into(), |s| format!("{:.1}%", 100.0 * s)),

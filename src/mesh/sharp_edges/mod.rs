@@ -52,8 +52,8 @@ mod write;
 pub use surface::{SurfaceScore, SurfaceScorer};
 pub use truth::{
     compare_graph, compare_with_truth, CornerMatch, TrueCorner, TrueSurface, Truth,
-    TruthComparison, VoxelFrame, COVER_RADIUS_VOXELS, MATCH_RADIUS_VOXELS,
-    SPURIOUS_RADIUS_VOXELS, TRUTH_MESH_SHARP_ANGLE_DEG,
+    TruthComparison, VoxelFrame, COVER_RADIUS_VOXELS, MATCH_RADIUS_VOXELS, SPURIOUS_RADIUS_VOXELS,
+    TRUTH_MESH_SHARP_ANGLE_DEG,
 };
 pub use truth_mesh::{MeshData, TruthMesh};
 pub use write::{check_edges_path, write_edges, EdgeFormat, EDGE_EXTENSIONS};
@@ -1087,12 +1087,19 @@ mod tests {
             }
             f.finish_graph().unwrap()
         };
-        assert_eq!(build(false, false).edges.len(), 6, "FINDSHARP keeps every edge");
+        assert_eq!(
+            build(false, false).edges.len(),
+            6,
+            "FINDSHARP keeps every edge"
+        );
         // The paper's SELECTIVEFINDSHARP does not cut: four vertices of degree 3.
         let plain = build(true, false);
         assert_eq!(plain.edges.len(), 6);
         assert_eq!(plain.degrees().deg3, 4);
-        assert_eq!(plain.with_triangles_cut().edges, vec![[0, 1], [0, 2], [0, 3]]);
+        assert_eq!(
+            plain.with_triangles_cut().edges,
+            vec![[0, 1], [0, 2], [0, 3]]
+        );
         let g = build(true, true);
         // Longest edge of each face: (1,2) = 5 of two faces, (1,3) = 4.47,
         // (2,3) = 3.61; (0,1), (0,2), (0,3) stay, a star without a triangle.

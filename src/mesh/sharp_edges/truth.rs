@@ -163,7 +163,11 @@ impl Truth {
             kind: "mesh",
             frame,
             corners,
-            sharp_edges: g.edges.iter().map(|e| vec![world(e[0]), world(e[1])]).collect(),
+            sharp_edges: g
+                .edges
+                .iter()
+                .map(|e| vec![world(e[0]), world(e[1])])
+                .collect(),
             expected_degree: ExpectedDegree {
                 deg1: d.deg1 as usize,
                 deg3: d.deg3 as usize,
@@ -361,8 +365,12 @@ pub fn compare_graph(graph: &SharpGraph, truth: &Truth) -> TruthComparison {
         .flat_map(|p| p.windows(2).map(|w| (w[0], w[1])))
         .collect();
     let (length, covered) = near_length(&truth_segments, &graph_segments, tau, COVER_RADIUS_VOXELS);
-    let (graph_length, near) =
-        near_length(&graph_segments, &truth_segments, tau, SPURIOUS_RADIUS_VOXELS);
+    let (graph_length, near) = near_length(
+        &graph_segments,
+        &truth_segments,
+        tau,
+        SPURIOUS_RADIUS_VOXELS,
+    );
     let spurious = (graph_length - near).max(0.0);
     TruthComparison {
         truth_kind: truth.kind.to_string(),

@@ -177,7 +177,12 @@ pub fn read_stl(bytes: &[u8], name: &str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]
                 for c in 0..3 {
                     let f = |j: usize| {
                         let o = 12 + 12 * c + 4 * j;
-                        f64::from(f32::from_le_bytes([rec[o], rec[o + 1], rec[o + 2], rec[o + 3]]))
+                        f64::from(f32::from_le_bytes([
+                            rec[o],
+                            rec[o + 1],
+                            rec[o + 2],
+                            rec[o + 3],
+                        ]))
                     };
                     vertices.push([f(0), f(1), f(2)]);
                 }
@@ -222,7 +227,11 @@ pub fn read_stl(bytes: &[u8], name: &str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]
                 if corner.len() != 3 {
                     return Err(Error::input(
                         name,
-                        format!("line {}: a facet needs 3 vertices, got {}", no + 1, corner.len()),
+                        format!(
+                            "line {}: a facet needs 3 vertices, got {}",
+                            no + 1,
+                            corner.len()
+                        ),
                     ));
                 }
                 let base = vertices.len() as u32;
@@ -284,17 +293,15 @@ impl TruthMesh {
             }
         }
         let mut cell = CELL_VOXELS;
-        let dims_for = |cell: f64| {
-            [0, 1, 2].map(|d| (((hi[d] - lo[d]) / cell).floor() as usize + 1).max(1))
-        };
+        let dims_for =
+            |cell: f64| [0, 1, 2].map(|d| (((hi[d] - lo[d]) / cell).floor() as usize + 1).max(1));
         let mut dims = dims_for(cell);
         while dims.iter().product::<usize>() > MAX_CELLS {
             cell *= 2.0;
             dims = dims_for(cell);
         }
-        let cell_of = |p: f64, d: usize| {
-            (((p - lo[d]) / cell).floor().max(0.0) as usize).min(dims[d] - 1)
-        };
+        let cell_of =
+            |p: f64, d: usize| (((p - lo[d]) / cell).floor().max(0.0) as usize).min(dims[d] - 1);
         // Two passes: count, then fill (compressed rows).
         let mut count = vec![0u32; dims.iter().product::<usize>() + 1];
         let fill = |pass: u8, count: &mut Vec<u32>, out: &mut Vec<u32>| {
@@ -394,8 +401,8 @@ impl TruthMesh {
                         {
                             continue;
                         }
-                        let k = ((z as usize * self.dims[1]) + y as usize) * self.dims[0]
-                            + x as usize;
+                        let k =
+                            ((z as usize * self.dims[1]) + y as usize) * self.dims[0] + x as usize;
                         let (s, e) = (self.cell_start[k] as usize, self.cell_start[k + 1] as usize);
                         for &t in &self.cell_tris[s..e] {
                             let t = t as usize;
@@ -529,7 +536,12 @@ mod tests {
     fn obj_faces_are_fan_split_and_bad_lines_refused() {
         let m = cube();
         assert_eq!((m.vertices.len(), m.triangles.len()), (8, 12));
-        for bad in ["v 1 2\n", "v 0 0 0\nf 1 2 3\n", "v 0 0 0\nf 1 x 1\n", "v a 0 0\n"] {
+        for bad in [
+            "v 1 2\n",
+            "v 0 0 0\nf 1 2 3\n",
+            "v 0 0 0\nf 1 x 1\n",
+            "v a 0 0\n",
+        ] {
             let e = read_obj(bad.as_bytes(), "bad.obj").unwrap_err().to_string();
             assert!(e.contains("bad.obj") && e.contains("line"), "{e}");
         }
@@ -563,7 +575,10 @@ mod tests {
         assert_eq!((a.vertices.len(), a.triangles.len()), (4, 2));
         let mut bin = vec![0u8; 80];
         bin.extend(2u32.to_le_bytes());
-        for tri in [[[0f32, 0., 0.], [1., 0., 0.], [0., 1., 0.]], [[1., 0., 0.], [1., 1., 0.], [0., 1., 0.]]] {
+        for tri in [
+            [[0f32, 0., 0.], [1., 0., 0.], [0., 1., 0.]],
+            [[1., 0., 0.], [1., 1., 0.], [0., 1., 0.]],
+        ] {
             bin.extend([0u8; 12]);
             for p in tri {
                 for c in p {
