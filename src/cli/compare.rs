@@ -66,7 +66,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
         ));
     }
     let iso = super::extract::resolve_iso(&args.iso, &args.input)?;
-    let grid = args.input.open()?.info().grid.clone();
+    let grid = args.input.open()?.info().grid;
     let frame = VoxelFrame::new(grid.origin, grid.spacing).ok();
     let truth = args
         .truth

@@ -18,6 +18,9 @@ use std::collections::HashMap;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
+/// Positions and triangles as read, before welding.
+type Soup = (Vec<[f64; 3]>, Vec<[u32; 3]>);
+
 /// Edge of a grid cell, in voxels (τ units).
 const CELL_VOXELS: f64 = 2.0;
 /// Most grid cells a truth mesh may be indexed in.
@@ -94,7 +97,7 @@ fn weld(vertices: Vec<[f64; 3]>, triangles: Vec<[u32; 3]>) -> MeshData {
 /// Reads Wavefront OBJ: `v x y z` and `f` (polygons fan-split; `i`, `i/t`,
 /// `i//n`, `i/t/n`; negative indices count back from the last vertex read);
 /// every other line is ignored.
-pub fn read_obj<R: BufRead>(r: R, name: &str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>)> {
+pub fn read_obj<R: BufRead>(r: R, name: &str) -> Result<Soup> {
     let mut vertices = Vec::new();
     let mut triangles = Vec::new();
     for (no, line) in r.lines().enumerate() {
@@ -145,7 +148,7 @@ pub fn read_obj<R: BufRead>(r: R, name: &str) -> Result<(Vec<[f64; 3]>, Vec<[u32
     Ok((vertices, triangles))
 }
 
-fn read_ply(path: &Path) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>)> {
+fn read_ply(path: &Path) -> Result<Soup> {
     let mut r = PlyReader::open(path)?;
     let mut vertices = Vec::new();
     while let Some(v) = r.next_vertex()? {
@@ -165,7 +168,7 @@ fn read_ply(path: &Path) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>)> {
 }
 
 /// Reads binary STL (when the size is 84 + 50 × count) or ASCII STL.
-pub fn read_stl(bytes: &[u8], name: &str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>)> {
+pub fn read_stl(bytes: &[u8], name: &str) -> Result<Soup> {
     let mut vertices = Vec::new();
     let mut triangles = Vec::new();
     if bytes.len() >= 84 {
@@ -365,23 +368,15 @@ impl TruthMesh {
             let k = ((p[d] - self.lo[d]) / cell).floor();
             k.clamp(0.0, (self.dims[d] - 1) as f64) as i64
         });
-        // How far p lies outside the grid's box: rings start counting there.
-        let outside = {
-            let mut o2 = 0.0;
-            for d in 0..3 {
+        // How far p lies outside the grid's box: no triangle is nearer.
+        let outside = (0..3)
+            .map(|d| {
                 let a = self.lo[d];
                 let b = self.lo[d] + cell * self.dims[d] as f64;
-                let e = if p[d] < a {
-                    a - p[d]
-                } else if p[d] > b {
-                    p[d] - b
-                } else {
-                    0.0
-                };
-                o2 += e * e;
-            }
-            o2.sqrt()
-        };
+                (a - p[d]).max(p[d] - b).max(0.0).powi(2)
+            })
+            .sum::<f64>()
+            .sqrt();
         let max_ring = *self.dims.iter().max().unwrap_or(&1) as i64;
         let mut best: Option<(f64, usize)> = None;
         for r in 0..=max_ring {
@@ -415,8 +410,9 @@ impl TruthMesh {
                 }
             }
             if let Some((b, _)) = best {
-                // Cells of ring r + 1 lie at least r cells beyond p's own.
-                if b <= outside + r as f64 * cell {
+                // Cells of ring r + 1 lie at least r cells from p's own (or
+                // its projection on the box, which is no farther from them).
+                if b <= outside.max(r as f64 * cell) {
                     break;
                 }
             }
