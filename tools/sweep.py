@@ -109,7 +109,8 @@ def score(report, mesh_info, truth):
         matched = sum(1 for c in t.get("corners", [])
                       if c.get("distance_voxels") is not None and c["distance_voxels"] <= 0.5)
     share = t.get("edge_length_share")
-    spurious = t.get("spurious_edge_length_share")
+    spurious = t.get("spurious_edge_share")
+    surface = t.get("surface") or {}
     return {
         "degree_error": t.get("degree_error", g.get("degree_error")),
         "corners": n_corners,
@@ -117,9 +118,10 @@ def score(report, mesh_info, truth):
         "edge_length": t.get("edge_length", 0.0),
         "covered": share,
         "spurious": spurious,
-        "surface_mean": t.get("surface_distance_mean_voxels"),
-        "surface_max": t.get("surface_distance_max_voxels"),
-        "folded": t.get("folded_triangles"),
+        "surface_mean": surface.get("distance_mean_voxels"),
+        "surface_max": surface.get("distance_max_voxels"),
+        "folded": surface.get("folded_triangles"),
+        "unmatched": t.get("unmatched_graph_vertices"),
         "sharp_edges": g.get("edges"),
         "non_manifold": mesh_info.get("non_manifold_edges"),
         "boundary": mesh_info.get("boundary_edges"),
