@@ -88,34 +88,56 @@ fn compare_refuses_stdin() {
     common::assert_clean_failure(&out, 2, &["stdin"]);
 }
 
-/// The paper's Table 5 ordering on the demo volume (the synth block at 45×45,
-/// spacing 1,1,1.5, σ 0.8, noise ±150, seed 7): RELIABLEGRAD + MERGESHARP has
-/// the lowest degree error of the five rows. (Across seeds the two MERGESHARP
-/// rows trade places; the README gives the figures.)
+/// The paper's Table 5 claim, RELIABLEGRAD + MERGESHARP best, on the demo
+/// volume (the synth block at 45×45, spacing 1,1,1.5, σ 0.8, noise ±150) in
+/// aggregate over four noise seeds and with the position-aware scores: its
+/// corners are matched one to one within half a voxel more often than any other
+/// row's, and less of its sharp-edge length is spurious than central
+/// differences + MERGESHARP's. The degree error alone is not claimed: on one
+/// seed central differences' count can come out lower while its degree-3
+/// vertices sit beside the corners (2 of 16 matched on seed 7).
 #[test]
-fn reliable_mergesharp_has_the_lowest_degree_error_on_the_demo_block() {
+fn reliable_mergesharp_finds_the_corners_of_the_demo_block_best() {
     let dir = tempfile::tempdir().unwrap();
-    let vol = dir.path().join("b.nhdr");
-    let truth = dir.path().join("b.json");
     let p = |x: &std::path::PathBuf| x.to_str().unwrap().to_string();
-    let args = "synth block --dims 96,96,64 --spacing 1,1,1.5 --rotate 45,45,0 --blur 0.8 \
-                --noise 150 --seed 7";
-    let mut synth: Vec<String> = args.split_whitespace().map(String::from).collect();
-    synth.extend(["--truth".into(), p(&truth), "-o".into(), p(&vol)]);
-    let synth: Vec<&str> = synth.iter().map(String::as_str).collect();
-    assert!(run(&synth).status.success());
-    let v = compare_json(&vol, &truth);
-    let errors: Vec<u64> = v["rows"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| r["degree_error"].as_u64().unwrap())
-        .collect();
-    let reliable_ms = errors[3];
-    for (i, &e) in errors.iter().enumerate().filter(|&(i, _)| i != 3) {
+    let mut matched = [0u64; 5];
+    let mut spurious = [0f64; 5];
+    for seed in ["2", "3", "5", "7"] {
+        let vol = dir.path().join(format!("b{seed}.nhdr"));
+        let truth = dir.path().join(format!("b{seed}.json"));
+        let args = "synth block --dims 96,96,64 --spacing 1,1,1.5 --rotate 45,45,0 --blur 0.8 \
+                    --noise 150 --seed";
+        let mut synth: Vec<String> = args.split_whitespace().map(String::from).collect();
+        synth.extend([
+            seed.into(),
+            "--truth".into(),
+            p(&truth),
+            "-o".into(),
+            p(&vol),
+        ]);
+        let synth: Vec<&str> = synth.iter().map(String::as_str).collect();
+        assert!(run(&synth).status.success());
+        let v = compare_json(&vol, &truth);
+        for (i, r) in v["rows"].as_array().unwrap().iter().enumerate() {
+            matched[i] += r["truth"]["corners_matched"].as_u64().unwrap();
+            spurious[i] += r["truth"]["spurious_edge_length"].as_f64().unwrap();
+        }
+    }
+    let best = matched[3];
+    for (i, &m) in matched.iter().enumerate().filter(|&(i, _)| i != 3) {
         assert!(
-            reliable_ms < e,
-            "row {i} has degree error {e} ≤ {reliable_ms}: {errors:?}"
+            best > m,
+            "row {i} matched {m} ≥ {best} corners: {matched:?}"
         );
     }
+    assert!(
+        best >= 56,
+        "reliable + mergesharp matched {best} of 64 corners"
+    );
+    assert!(
+        spurious[3] < spurious[2],
+        "spurious edge length: reliable {} vs central {}",
+        spurious[3],
+        spurious[2]
+    );
 }

@@ -1056,7 +1056,19 @@ mod tests {
         let b = slab(1, &[[5, 6, 4]]);
         s.add(&a);
         s.add(&b);
-        assert_eq!(s.decide(0, 0, [4, 5, 6]), Fate::Write);
-        assert_eq!(s.decide(1, 0, [5, 6, 4]), Fate::Duplicate);
+        assert_eq!(s.decide(0, 0, [4, 5, 6], true), Fate::Write);
+        assert_eq!(s.decide(1, 0, [5, 6, 4], true), Fate::Duplicate);
+    }
+
+    #[test]
+    fn without_fold_removal_a_fold_is_written_and_a_twin_still_dropped() {
+        let mut s = SameVertexTriangles::default();
+        let a = slab(0, &[[4, 5, 6], [4, 6, 5]]);
+        let b = slab(1, &[[5, 6, 4]]);
+        s.add(&a);
+        s.add(&b);
+        assert_eq!(s.decide(0, 0, [4, 5, 6], false), Fate::Write);
+        assert_eq!(s.decide(0, 1, [4, 6, 5], false), Fate::Write);
+        assert_eq!(s.decide(1, 0, [5, 6, 4], false), Fate::Duplicate);
     }
 }

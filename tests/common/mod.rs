@@ -51,18 +51,26 @@ pub fn wait_measured(child: &mut Child) -> Measured {
     }
 }
 
-/// `../shared/data` beside the repository, or `None` (after saying so) when absent.
+/// `../shared/data` beside the repository. Absent, a test fails with a clear
+/// message, or is skipped (`None`, said so) under `CREASE_SKIP_SHARED_DATA=1`.
 pub fn shared_data(test: &str) -> Option<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
     if dir.is_dir() {
-        Some(dir)
-    } else {
+        return Some(dir);
+    }
+    // CI always has the folder: a missing one is a broken checkout, not a pass.
+    if std::env::var_os("CREASE_SKIP_SHARED_DATA").is_some_and(|v| v == "1") {
         eprintln!(
-            "SKIP {test}: reference data folder {} is absent",
+            "SKIP {test}: reference data folder {} is absent (CREASE_SKIP_SHARED_DATA=1)",
             dir.display()
         );
-        None
+        return None;
     }
+    panic!(
+        "{test} needs the reference data folder {}; it is absent. Run from a checkout \
+         beside shared/, or set CREASE_SKIP_SHARED_DATA=1 to skip such tests locally",
+        dir.display()
+    );
 }
 
 /// Asserts a failed run exited with `code` and a clean, one-paragraph message

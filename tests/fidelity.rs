@@ -1,0 +1,145 @@
+//! The fidelity sweep's regression guard (tools/sweep.py draws the full
+//! distribution): a few fixed cases from it in general poses, each checking a
+//! figure that breaks when the change it guards is undone.
+
+mod common;
+
+use common::run;
+use serde_json::Value;
+use std::path::Path;
+
+/// Synthesises `synth` args into `dir`, extracts with `extra`, returns the
+/// report's `sharp_graph.truth` and `parameters`.
+fn case(dir: &Path, name: &str, synth: &[&str], extra: &[&str]) -> (Value, Value) {
+    let vol = dir.join(format!("{name}.nhdr"));
+    let truth = dir.join(format!("{name}.json"));
+    if !vol.exists() {
+        let mut args = vec!["synth"];
+        args.extend_from_slice(synth);
+        let (t, v) = (truth.to_str().unwrap(), vol.to_str().unwrap());
+        args.extend_from_slice(&["--truth", t, "-o", v]);
+        let out = run(&args);
+        assert!(
+            out.status.success(),
+            "synth: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let t: Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    let iso = t["isovalue"].as_f64().unwrap().to_string();
+    let mesh = dir.join(format!("{name}-{}.ply", extra.join("")));
+    let report = dir.join(format!("{name}-{}.json", extra.join("")));
+    let mut args = vec![
+        "extract",
+        vol.to_str().unwrap(),
+        "--iso",
+        &iso,
+        "-o",
+        mesh.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    let out = run(&args);
+    assert!(
+        out.status.success(),
+        "extract: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    (r["sharp_graph"]["truth"].clone(), r["parameters"].clone())
+}
+
+/// A cylinder in a general pose (drawn by the sweep, seed 1 case 16) at spacing
+/// 1,1,2 with σ 1.05 and noise: the paper's index-unit ScalarTest window is
+/// 4×4×8 in the object there and rejects most of the curved side, so the rims
+/// were 66 % covered; the world window covers them, and the weighted smooth
+/// points lie closer to the surface than unweighted ones.
+const ANISO_CYLINDER: &[&str] = &[
+    "cylinder",
+    "--dims",
+    "64,64,32",
+    "--spacing",
+    "1,1,2",
+    "--rotate",
+    "66.6323,-18.9962,86.0255",
+    "--blur",
+    "1.053",
+    "--noise",
+    "185.06",
+    "--seed",
+    "564283404",
+];
+
+#[test]
+fn world_scalar_window_keeps_the_rims_of_an_anisotropic_cylinder() {
+    let dir = tempfile::tempdir().unwrap();
+    let (world, _) = case(dir.path(), "cyl", ANISO_CYLINDER, &[]);
+    let (index, _) = case(
+        dir.path(),
+        "cyl",
+        ANISO_CYLINDER,
+        &["--scalar-window", "index"],
+    );
+    let share = |t: &Value| t["edge_length_share"].as_f64().unwrap();
+    assert!(share(&world) >= 0.95, "world window: {}", share(&world));
+    assert!(share(&index) < 0.8, "index window: {}", share(&index));
+    assert!(world["degree_error"].as_u64().unwrap() <= 4, "{world}");
+}
+
+#[test]
+fn proximity_weights_bring_smooth_vertices_to_a_curved_surface() {
+    let dir = tempfile::tempdir().unwrap();
+    let mean = |t: &Value| t["surface"]["distance_mean_voxels"].as_f64().unwrap();
+    let (weighted, _) = case(dir.path(), "cyl", ANISO_CYLINDER, &[]);
+    let (plain, _) = case(dir.path(), "cyl", ANISO_CYLINDER, &["--smooth-radius", "0"]);
+    let (tight, _) = case(dir.path(), "cyl", ANISO_CYLINDER, &["--smooth-radius", "1"]);
+    assert!(
+        mean(&weighted) < 0.8 * mean(&plain),
+        "{} vs {}",
+        mean(&weighted),
+        mean(&plain)
+    );
+    assert!(mean(&tight) < 0.05, "ρ = 1: {}", mean(&tight));
+}
+
+/// `--paper` and the repair switches reach the run (the report's parameters)
+/// and change the mesh: the demo block without fold removal has non-manifold
+/// folds that the default removes.
+#[test]
+fn paper_mode_and_repair_switches_are_applied() {
+    let dir = tempfile::tempdir().unwrap();
+    let block = &[
+        "block",
+        "--dims",
+        "96,96,64",
+        "--spacing",
+        "1,1,1.5",
+        "--rotate",
+        "45,45,0",
+        "--noise",
+        "150",
+        "--seed",
+        "7",
+    ];
+    let (paper_t, paper) = case(dir.path(), "block", block, &["--paper"]);
+    assert_eq!(paper["repairs"]["folds"], false);
+    assert_eq!(paper["repairs"]["cap_flips"], false);
+    assert_eq!(paper["position"]["smooth_radius"], 0.0);
+    assert_eq!(paper["position"]["plane_offset"], "vertex");
+    let (default_t, default) = case(dir.path(), "block", block, &[]);
+    assert_eq!(default["repairs"]["pockets"], true);
+    let (_, no_caps) = case(dir.path(), "block", block, &["--no-cap-flips"]);
+    assert_eq!(no_caps["repairs"]["cap_flips"], false);
+    assert_eq!(no_caps["repairs"]["folds"], true);
+    let err = |t: &Value| t["degree_error"].as_u64().unwrap();
+    assert!(
+        err(&default_t) < err(&paper_t),
+        "{} vs {}",
+        err(&default_t),
+        err(&paper_t)
+    );
+}
