@@ -17,7 +17,12 @@ use std::time::Instant;
 /// Options of `crease synth`.
 #[derive(Args, Debug)]
 pub struct SynthArgs {
-    /// The solid: box, block (stepped calibration block), cylinder, flange or octahedron.
+    /// The solid. Sharp: box, block (stepped calibration block), cylinder, flange,
+    /// octahedron, prism (regular n-gon, --sides), rhombus (rhombic prism, --angle),
+    /// tetrahedron, lblock (L-shaped, one concave edge), pocket (box with a milled
+    /// pocket), drilled (plate with 4 through-holes, --hole-radius), counterbore
+    /// (plate with a counterbored hole, --hole-radius), stack (3 stacked cylinders).
+    /// Smooth controls (no corners, no edges): sphere, ellipsoid, torus, blob.
     #[arg(value_parser = parse_shape)]
     pub shape: Shape,
     /// Grid size X,Y,Z (each at least 2).
@@ -59,6 +64,16 @@ pub struct SynthArgs {
     /// Worker threads (0 = all cores).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// prism: number of sides, 3 to 64 (8 gives 135° side edges).
+    #[arg(long, default_value_t = 6)]
+    pub sides: usize,
+    /// rhombus: the acute angle in degrees, 10 to 90.
+    #[arg(long, default_value_t = 60.0)]
+    pub angle: f64,
+    /// drilled, counterbore: through-hole radius in voxels (of the smallest spacing);
+    /// the counterbore's bore has twice this radius.
+    #[arg(long, default_value_t = 3.0)]
+    pub hole_radius: f64,
     /// Also write the ground truth (corners, sharp edges, expected degrees) as JSON.
     #[arg(long)]
     pub truth: Option<String>,
@@ -69,7 +84,8 @@ pub struct SynthArgs {
 
 fn parse_shape(s: &str) -> std::result::Result<Shape, String> {
     Shape::from_name(s).ok_or_else(|| {
-        format!("unknown shape {s:?}: expected box, block, cylinder, flange or octahedron")
+        let names: Vec<&str> = Shape::ALL.iter().map(|x| x.name()).collect();
+        format!("unknown shape {s:?}: expected one of {}", names.join(", "))
     })
 }
 
@@ -110,6 +126,9 @@ impl SynthArgs {
             dtype: self.dtype,
             range: self.range,
             threads: self.threads,
+            sides: self.sides,
+            angle_deg: self.angle,
+            hole_radius: self.hole_radius,
         }
     }
 }

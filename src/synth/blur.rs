@@ -18,11 +18,16 @@
 //!   panels of 4σ × 10 nodes over q ± 6.5σ: |error| < 1e-9 (measured against
 //!   16 nodes on panels of σ over ±9σ).
 //!
+//! * Convex polyhedra: the octahedron's method generalised, see [`super::convex`].
+//! * Ball in closed form; ellipsoid, torus, blob by lines, see [`super::smooth`].
+//!
 //! Contributions farther than `WINDOW`·σ from a part are exactly 0 or 1 to within
 //! Φ(−8) ≈ 6e-16; that is what lets the volume generator skip most voxels.
 
+use super::convex::ConvexBlur;
 use super::erf::{erf, phi, GaussLegendre, Phi, Phi_interval, FRAC_1_SQRT_2PI};
 use super::geometry::Part;
+use super::smooth::{ball, GaussHermite, Smooth};
 
 /// The Gaussian's reach, in σ: beyond it a part's contribution is 0 or 1 to 6e-16.
 pub const WINDOW: f64 = 8.0;
@@ -44,15 +49,19 @@ const DISC_TABLE_STEP: f64 = 1.0 / 64.0;
 const BVN_RANGE: f64 = 9.0;
 const BVN_PANEL: f64 = 1.5;
 const BVN_NODES: usize = 10;
+/// Gauss–Hermite nodes per axis across the lines of the smooth solids.
+const HERMITE_NODES: usize = 12;
 
 /// The quadrature rules shared by every part of a volume.
 #[derive(Clone, Debug)]
 pub struct Rules {
-    octa: GaussLegendre,
-    octa_panel: f64,
-    octa_window: f64,
+    pub(crate) octa: GaussLegendre,
+    pub(crate) octa_panel: f64,
+    pub(crate) octa_window: f64,
     disc: GaussLegendre,
     bvn: GaussLegendre,
+    /// Gauss–Hermite rule across the lines of the smooth solids.
+    pub(crate) hermite: GaussHermite,
 }
 
 impl Default for Rules {
@@ -63,12 +72,13 @@ impl Default for Rules {
             octa_window: OCTA_WINDOW,
             disc: GaussLegendre::new(DISC_NODES),
             bvn: GaussLegendre::new(BVN_NODES),
+            hermite: GaussHermite::new(HERMITE_NODES),
         }
     }
 }
 
 /// ∫ₐᵇ f over panels no wider than `panel`, each by the rule `gl`.
-fn composite(gl: &GaussLegendre, a: f64, b: f64, panel: f64, mut f: impl FnMut(f64, f64)) {
+pub(crate) fn composite(gl: &GaussLegendre, a: f64, b: f64, panel: f64, mut f: impl FnMut(f64, f64)) {
     if b <= a {
         return;
     }
@@ -211,10 +221,21 @@ fn interval(q: f64, lo: f64, hi: f64, s: f64) -> (f64, f64) {
 pub enum Blurred {
     /// The box `lo ≤ q ≤ hi`.
     Box { lo: [f64; 3], hi: [f64; 3] },
-    /// The cylinder z0 ≤ z ≤ z1 of the radial profile `disc`.
-    Cylinder { z0: f64, z1: f64, disc: DiscProfile },
+    /// The cylinder z0 ≤ z ≤ z1 about (x, y) = `center`, of the radial profile `disc`.
+    Cylinder {
+        z0: f64,
+        z1: f64,
+        center: [f64; 2],
+        disc: DiscProfile,
+    },
     /// |x| + |y| + |z| ≤ r.
     Octahedron { r: f64 },
+    /// A convex polyhedron.
+    Convex(Box<ConvexBlur>),
+    /// The ball |q| ≤ r.
+    Sphere { r: f64 },
+    /// An ellipsoid, torus or blob.
+    Smooth(Smooth),
 }
 
 impl Blurred {
@@ -222,12 +243,21 @@ impl Blurred {
     pub fn new(part: &Part, sigma: f64, rules: &Rules) -> Self {
         match *part {
             Part::Box { lo, hi } => Blurred::Box { lo, hi },
-            Part::Cylinder { radius, z0, z1 } => Blurred::Cylinder {
+            Part::Cylinder {
+                radius,
                 z0,
                 z1,
+                center,
+            } => Blurred::Cylinder {
+                z0,
+                z1,
+                center,
                 disc: DiscProfile::new(radius, sigma, rules),
             },
             Part::Octahedron { r } => Blurred::Octahedron { r },
+            Part::Convex { ref planes, .. } => Blurred::Convex(Box::new(ConvexBlur::new(planes))),
+            Part::Sphere { r } => Blurred::Sphere { r },
+            Part::Smooth(s) => Blurred::Smooth(s),
         }
     }
 
@@ -244,15 +274,23 @@ impl Blurred {
                 }
                 f
             }
-            Blurred::Cylinder { z0, z1, disc } => {
+            Blurred::Cylinder {
+                z0,
+                z1,
+                center,
+                disc,
+            } => {
                 let fz = interval(q[2], *z0, *z1, s).0;
                 if fz == 0.0 {
                     0.0
                 } else {
-                    fz * disc.value(q[0].hypot(q[1]))
+                    fz * disc.value((q[0] - center[0]).hypot(q[1] - center[1]))
                 }
             }
             Blurred::Octahedron { r } => octahedron(q, *r, s, rules, false).0,
+            Blurred::Convex(c) => c.eval(q, s, rules, false).0,
+            Blurred::Sphere { r } => ball(norm3(q), *r, s).0,
+            Blurred::Smooth(m) => m.eval(q, s, rules, false).0,
         }
     }
 
@@ -270,18 +308,35 @@ impl Blurred {
                 ];
                 (f, g)
             }
-            Blurred::Cylinder { z0, z1, disc } => {
+            Blurred::Cylinder {
+                z0,
+                z1,
+                center,
+                disc,
+            } => {
                 let (fz, dz) = interval(q[2], *z0, *z1, s);
-                let rho = q[0].hypot(q[1]);
+                let (x, y) = (q[0] - center[0], q[1] - center[1]);
+                let rho = x.hypot(y);
                 let (d, dd) = disc.direct(rho, rules);
                 let (cx, cy) = if rho > 0.0 {
-                    (q[0] / rho, q[1] / rho)
+                    (x / rho, y / rho)
                 } else {
                     (0.0, 0.0)
                 };
                 (fz * d, [fz * dd * cx, fz * dd * cy, d * dz])
             }
             Blurred::Octahedron { r } => octahedron(q, *r, s, rules, true),
+            Blurred::Convex(c) => c.eval(q, s, rules, true),
+            Blurred::Sphere { r } => {
+                let d = norm3(q);
+                let (f, df) = ball(d, *r, s);
+                if d > 0.0 {
+                    (f, q.map(|v| df * v / d))
+                } else {
+                    (f, [0.0; 3])
+                }
+            }
+            Blurred::Smooth(m) => m.eval(q, s, rules, true),
         }
     }
 }
@@ -325,6 +380,10 @@ fn octahedron(q: [f64; 3], r: f64, s: f64, rules: &Rules, grad: bool) -> (f64, [
     }
 }
 
+fn norm3(a: [f64; 3]) -> f64 {
+    dot3(a, a).sqrt()
+}
+
 fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
@@ -332,7 +391,7 @@ fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// P(Z₁ ≤ a, Z₂ ≤ b) for standard normals of correlation ρ (|ρ| < 1), and its
 /// partial derivatives in a and b: ∫_{−∞}^{a} φ(z)·Φ((b − ρz)/√(1 − ρ²)) dz by
 /// composite Gauss–Legendre over [−9, min(a, 9)] (error < 1e-15).
-fn bivariate_normal(a: f64, b: f64, rho: f64, rules: &Rules, grad: bool) -> (f64, f64, f64) {
+pub(crate) fn bivariate_normal(a: f64, b: f64, rho: f64, rules: &Rules, grad: bool) -> (f64, f64, f64) {
     let c = (1.0 - rho * rho).sqrt();
     let mut p = 0.0;
     composite(

@@ -16,6 +16,8 @@
 //!   └──────────> x                 └──────────> ρ
 //! ```
 
+use super::convex::{self, Plane};
+use super::smooth::Smooth;
 use serde::{Deserialize, Serialize};
 
 /// The solids `crease synth` can make.
@@ -37,16 +39,67 @@ pub enum Shape {
     /// The octahedron |x|+|y|+|z| ≤ min(A,B,C)/2: 6 corners of degree 4, 12
     /// convex edges of dihedral angle 109.47°.
     Octahedron,
+    /// A regular n-gon prism along local z (`--sides`, default 6), circumradius
+    /// min(A,B)/2, height C: 2n corners of degree 3, 3n convex edges (the n side
+    /// edges of dihedral 180° − 360°/n, 135° for 8 sides).
+    Prism,
+    /// A rhombic prism along local z, acute angle `--angle` (default 60°) at
+    /// x = ±min(A,B)/2: 8 corners of degree 3, 12 convex edges.
+    Rhombus,
+    /// The regular tetrahedron with vertices (±s, ±s, ±s), an even number of
+    /// minus signs, s = min(A,B,C)/2: 4 corners of degree 3, 6 edges of 70.53°.
+    Tetrahedron,
+    /// An L-shaped block: the (x, z) section [−A/2, A/2] × [−C/2, 0] plus
+    /// [−A/2, 0] × [0, C/2], extruded over B: 12 corners, 18 edges, 1 concave.
+    Lblock,
+    /// A box with a pocket of half its width, depth and height milled from the
+    /// top: 16 corners of degree 3, 24 edges (12 outer and 4 rim convex; 4 wall
+    /// and 4 floor concave).
+    Pocket,
+    /// A plate (A × B, height C/2) with four through-holes along z of radius
+    /// `--hole-radius` voxels at (±A/4, ±B/4): 8 corners, 12 box edges and two
+    /// convex circular rims per hole.
+    Drilled,
+    /// A plate (A × B, height C/2) with one counterbored hole on its axis: a
+    /// through-hole of radius `--hole-radius` voxels and a bore of twice that
+    /// radius down to mid-height: 8 corners, 12 box edges, 3 convex circles and
+    /// 1 concave (the bore's floor/wall edge).
+    Counterbore,
+    /// Three coaxial cylinders of radii R, 2R/3, R/3 (R = min(A,B)/2), each C/3
+    /// high, stacked along z: 6 circular 90° edges, 2 of them concave.
+    Stack,
+    /// The ball of radius min(A,B,C)/2: no sharp feature.
+    Sphere,
+    /// The ellipsoid of semi-axes A/2, 0.7·B/2, 0.5·C/2: no sharp feature.
+    Ellipsoid,
+    /// The torus about z, tube centre radius 0.65·min(A,B)/2, tube radius
+    /// min(0.35·min(A,B), C)/2: no sharp feature.
+    Torus,
+    /// A smooth star-shaped blob, a sphere of radius 0.4·min(A,B,C) with two
+    /// low-order harmonic bumps (see `smooth`): no sharp feature.
+    Blob,
 }
 
 impl Shape {
     /// Every shape, in the order of the command line's list.
-    pub const ALL: [Shape; 5] = [
+    pub const ALL: [Shape; 17] = [
         Shape::Box,
         Shape::Block,
         Shape::Cylinder,
         Shape::Flange,
         Shape::Octahedron,
+        Shape::Prism,
+        Shape::Rhombus,
+        Shape::Tetrahedron,
+        Shape::Lblock,
+        Shape::Pocket,
+        Shape::Drilled,
+        Shape::Counterbore,
+        Shape::Stack,
+        Shape::Sphere,
+        Shape::Ellipsoid,
+        Shape::Torus,
+        Shape::Blob,
     ];
 
     /// The command line's name of the shape.
@@ -57,10 +110,30 @@ impl Shape {
             Shape::Cylinder => "cylinder",
             Shape::Flange => "flange",
             Shape::Octahedron => "octahedron",
+            Shape::Prism => "prism",
+            Shape::Rhombus => "rhombus",
+            Shape::Tetrahedron => "tetrahedron",
+            Shape::Lblock => "lblock",
+            Shape::Pocket => "pocket",
+            Shape::Drilled => "drilled",
+            Shape::Counterbore => "counterbore",
+            Shape::Stack => "stack",
+            Shape::Sphere => "sphere",
+            Shape::Ellipsoid => "ellipsoid",
+            Shape::Torus => "torus",
+            Shape::Blob => "blob",
         }
     }
 
-    /// Parses a command-line name (`box`, `block`, `cylinder`, `flange`, `octahedron`).
+    /// True for the smooth controls (no corners, no sharp edges).
+    pub fn is_smooth(self) -> bool {
+        matches!(
+            self,
+            Shape::Sphere | Shape::Ellipsoid | Shape::Torus | Shape::Blob
+        )
+    }
+
+    /// Parses a command-line name (see [`Shape::ALL`] and [`Shape::name`]).
     pub fn from_name(s: &str) -> Option<Shape> {
         Shape::ALL.into_iter().find(|x| x.name() == s)
     }
@@ -142,47 +215,137 @@ pub struct Geometry {
     pub size: [f64; 3],
     /// Placement.
     pub frame: Frame,
+    /// Number of sides of a `prism` (absent for other shapes).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sides: Option<usize>,
+    /// Acute angle of a `rhombus`, degrees (absent for other shapes).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle_deg: Option<f64>,
+    /// Through-hole radius of `drilled` and `counterbore`, world units.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hole_radius: Option<f64>,
 }
 
-/// A convex piece of a solid in its local frame. Each shape is a union of
-/// pieces with disjoint interiors, so blurred indicators add up exactly.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A piece of a solid in its local frame. Each shape is a signed sum of pieces,
+/// +1 for material and −1 for holes that lie inside the material, with
+/// disjoint interiors among the pieces of each sign, so blurred indicators add
+/// up exactly.
+#[derive(Clone, Debug, PartialEq)]
 pub enum Part {
     /// The box `lo ≤ q ≤ hi`.
     Box { lo: [f64; 3], hi: [f64; 3] },
-    /// The cylinder `x² + y² ≤ radius², z0 ≤ z ≤ z1`.
-    Cylinder { radius: f64, z0: f64, z1: f64 },
+    /// The cylinder `(x − cx)² + (y − cy)² ≤ radius², z0 ≤ z ≤ z1`, `center` = (cx, cy).
+    Cylinder {
+        radius: f64,
+        z0: f64,
+        z1: f64,
+        center: [f64; 2],
+    },
     /// The octahedron `|x| + |y| + |z| ≤ r`.
     Octahedron { r: f64 },
+    /// The convex polyhedron `n · q ≤ h` for every (n, h) of `planes` (outward
+    /// unit normals), with its bounding box `lo`, `hi`.
+    Convex {
+        planes: Vec<Plane>,
+        lo: [f64; 3],
+        hi: [f64; 3],
+    },
+    /// The ball `|q| ≤ r`.
+    Sphere { r: f64 },
+    /// An ellipsoid, torus or blob (see [`Smooth`]).
+    Smooth(Smooth),
 }
 
 impl Part {
+    /// The convex polyhedron of these planes (bounded, non-empty).
+    pub fn convex(planes: Vec<Plane>) -> Part {
+        let v = convex::vertices(&planes);
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in &v {
+            for d in 0..3 {
+                lo[d] = lo[d].min(p.p[d]);
+                hi[d] = hi[d].max(p.p[d]);
+            }
+        }
+        Part::Convex { planes, lo, hi }
+    }
+
     /// The part's local bounding box (lo, hi).
     pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
         match *self {
             Part::Box { lo, hi } => (lo, hi),
-            Part::Cylinder { radius, z0, z1 } => ([-radius, -radius, z0], [radius, radius, z1]),
-            Part::Octahedron { r } => ([-r; 3], [r; 3]),
+            Part::Cylinder {
+                radius,
+                z0,
+                z1,
+                center: [cx, cy],
+            } => (
+                [cx - radius, cy - radius, z0],
+                [cx + radius, cy + radius, z1],
+            ),
+            Part::Octahedron { r } | Part::Sphere { r } => ([-r; 3], [r; 3]),
+            Part::Convex { lo, hi, .. } => (lo, hi),
+            Part::Smooth(s) => s.bounds(),
         }
     }
 
     /// A box contained in the part whose points are at least `margin` inside it,
     /// or `None` if there is none (used to skip deep-inside voxels).
     pub fn inner_box(&self, margin: f64) -> Option<([f64; 3], [f64; 3])> {
-        let (lo, hi) = match *self {
+        let (lo, hi) = match self {
             Part::Box { lo, hi } => (lo.map(|v| v + margin), hi.map(|v| v - margin)),
-            Part::Cylinder { radius, z0, z1 } => {
+            &Part::Cylinder {
+                radius,
+                z0,
+                z1,
+                center: [cx, cy],
+            } => {
                 let h = (radius - margin) / std::f64::consts::SQRT_2;
-                ([-h, -h, z0 + margin], [h, h, z1 - margin])
+                ([cx - h, cy - h, z0 + margin], [cx + h, cy + h, z1 - margin])
             }
-            Part::Octahedron { r } => {
+            &Part::Octahedron { r } => {
                 // The face planes moved in by `margin` bound |x|+|y|+|z| ≤ r − √3·margin,
                 // which contains the cube of half-side (r − √3·margin)/3.
                 let h = (r - 3f64.sqrt() * margin) / 3.0;
                 ([-h; 3], [h; 3])
             }
+            Part::Convex { planes, lo, hi } => {
+                // The cube about the bounding box's centre c with half-side h keeps
+                // every plane at least `margin` away: h·|n|₁ ≤ h_i − n·c − margin.
+                let c = [0, 1, 2].map(|d| 0.5 * (lo[d] + hi[d]));
+                let h = planes
+                    .iter()
+                    .map(|&(n, off)| {
+                        (off - dot(n, c) - margin) / (n[0].abs() + n[1].abs() + n[2].abs())
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                (c.map(|v| v - h), c.map(|v| v + h))
+            }
+            &Part::Sphere { r } => {
+                let h = (r - margin) / 3f64.sqrt();
+                ([-h; 3], [h; 3])
+            }
+            Part::Smooth(_) => return None,
         };
         (0..3).all(|d| lo[d] < hi[d]).then_some((lo, hi))
+    }
+
+    /// True if the local point is inside the part (boundary either way).
+    pub fn contains(&self, q: [f64; 3]) -> bool {
+        match self {
+            Part::Box { lo, hi } => (0..3).all(|d| q[d] > lo[d] && q[d] < hi[d]),
+            &Part::Cylinder {
+                radius,
+                z0,
+                z1,
+                center: [cx, cy],
+            } => (q[0] - cx).hypot(q[1] - cy) < radius && q[2] > z0 && q[2] < z1,
+            &Part::Octahedron { r } => q[0].abs() + q[1].abs() + q[2].abs() < r,
+            Part::Convex { planes, .. } => planes.iter().all(|&(n, h)| dot(n, q) < h),
+            &Part::Sphere { r } => norm(q) < r,
+            Part::Smooth(s) => s.implicit(q).0 < 0.0,
+        }
     }
 }
 
@@ -191,8 +354,13 @@ impl Part {
 pub enum EdgeCurve {
     /// A straight segment from `a` to `b`.
     Segment { a: [f64; 3], b: [f64; 3] },
-    /// The circle of `radius` about the local z axis at height `z`.
-    Circle { radius: f64, z: f64 },
+    /// The circle of `radius` about the axis through `center` = (x, y) parallel
+    /// to local z, at height `z`.
+    Circle {
+        radius: f64,
+        z: f64,
+        center: [f64; 2],
+    },
 }
 
 /// A sharp edge with the outward normals of its two faces at one point of it.
@@ -217,46 +385,205 @@ impl EdgeFeature {
 }
 
 impl Geometry {
-    /// The convex pieces (disjoint interiors) whose union is the solid.
-    pub fn parts(&self) -> Vec<Part> {
+    /// The signed pieces (sign +1 material, −1 hole inside the material) whose
+    /// signed sum of indicators is the solid's indicator.
+    pub fn parts(&self) -> Vec<(Part, f64)> {
         let [a, b, c] = self.size.map(|s| 0.5 * s);
+        let pos = |p: Part| (p, 1.0);
+        let cyl = |radius: f64, z0: f64, z1: f64, center: [f64; 2]| Part::Cylinder {
+            radius,
+            z0,
+            z1,
+            center,
+        };
         match self.shape {
-            Shape::Box => vec![Part::Box {
+            Shape::Box => vec![pos(Part::Box {
                 lo: [-a, -b, -c],
                 hi: [a, b, c],
-            }],
+            })],
             Shape::Block => {
                 let w = 2.0 * a / 3.0;
                 let h = 2.0 * c / 3.0;
                 (0..3)
-                    .map(|k| Part::Box {
-                        lo: [-a, -b, -c + k as f64 * h],
-                        hi: [-a + (3 - k) as f64 * w, b, -c + (k + 1) as f64 * h],
+                    .map(|k| {
+                        pos(Part::Box {
+                            lo: [-a, -b, -c + k as f64 * h],
+                            hi: [-a + (3 - k) as f64 * w, b, -c + (k + 1) as f64 * h],
+                        })
                     })
                     .collect()
             }
-            Shape::Cylinder => vec![Part::Cylinder {
-                radius: a.min(b),
-                z0: -c,
-                z1: c,
-            }],
+            Shape::Cylinder => vec![pos(cyl(a.min(b), -c, c, [0.0; 2]))],
             Shape::Flange => {
                 let (r1, zm) = self.flange_dims();
                 vec![
-                    Part::Cylinder {
-                        radius: r1,
-                        z0: -c,
-                        z1: zm,
-                    },
-                    Part::Cylinder {
-                        radius: 0.5 * r1,
-                        z0: zm,
-                        z1: c,
-                    },
+                    pos(cyl(r1, -c, zm, [0.0; 2])),
+                    pos(cyl(0.5 * r1, zm, c, [0.0; 2])),
                 ]
             }
-            Shape::Octahedron => vec![Part::Octahedron { r: a.min(b).min(c) }],
+            Shape::Octahedron => vec![pos(Part::Octahedron { r: a.min(b).min(c) })],
+            Shape::Prism | Shape::Rhombus | Shape::Tetrahedron => {
+                vec![pos(Part::convex(self.convex_planes()))]
+            }
+            Shape::Lblock => vec![
+                pos(Part::Box {
+                    lo: [-a, -b, -c],
+                    hi: [a, b, 0.0],
+                }),
+                pos(Part::Box {
+                    lo: [-a, -b, 0.0],
+                    hi: [0.0, b, c],
+                }),
+            ],
+            Shape::Pocket => vec![
+                pos(Part::Box {
+                    lo: [-a, -b, -c],
+                    hi: [a, b, c],
+                }),
+                (
+                    Part::Box {
+                        lo: [-0.5 * a, -0.5 * b, 0.0],
+                        hi: [0.5 * a, 0.5 * b, c],
+                    },
+                    -1.0,
+                ),
+            ],
+            Shape::Drilled | Shape::Counterbore => {
+                let t = 0.5 * c;
+                let mut v = vec![pos(Part::Box {
+                    lo: [-a, -b, -t],
+                    hi: [a, b, t],
+                })];
+                for (centre, profile) in self.holes() {
+                    for w in profile.windows(2) {
+                        if w[0][0] == w[1][0] {
+                            v.push((cyl(w[0][0], w[0][1], w[1][1], centre), -1.0));
+                        }
+                    }
+                }
+                v
+            }
+            Shape::Stack => {
+                let p = self.stack_profile();
+                (0..3)
+                    .map(|k| pos(cyl(p[2 * k + 1][0], p[2 * k + 1][1], p[2 * k + 2][1], [0.0; 2])))
+                    .collect()
+            }
+            Shape::Sphere => vec![pos(Part::Sphere { r: a.min(b).min(c) })],
+            Shape::Ellipsoid | Shape::Torus | Shape::Blob => {
+                vec![pos(Part::Smooth(self.smooth()))]
+            }
         }
+    }
+
+    /// The smooth solid of an ellipsoid, torus or blob.
+    fn smooth(&self) -> Smooth {
+        let [a, b, c] = self.size.map(|s| 0.5 * s);
+        match self.shape {
+            Shape::Ellipsoid => Smooth::Ellipsoid {
+                radii: [a, 0.7 * b, 0.5 * c],
+            },
+            Shape::Torus => {
+                let r = a.min(b);
+                Smooth::Torus {
+                    major: 0.65 * r,
+                    minor: (0.35 * r).min(c),
+                }
+            }
+            _ => Smooth::Blob {
+                radius: 0.8 * a.min(b).min(c),
+            },
+        }
+    }
+
+    /// The face planes of a prism, rhombus or tetrahedron.
+    pub fn convex_planes(&self) -> Vec<Plane> {
+        let [a, b, c] = self.size.map(|s| 0.5 * s);
+        if self.shape == Shape::Tetrahedron {
+            let s = a.min(b).min(c);
+            let k = 1.0 / 3f64.sqrt();
+            return [[1.0, 1.0, 1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0]]
+                .map(|v: [f64; 3]| (v.map(|x| -x * k), s * k))
+                .to_vec();
+        }
+        let polygon = self.section_polygon();
+        let n = polygon.len();
+        let mut planes: Vec<Plane> = (0..n)
+            .map(|i| {
+                let (p, q) = (polygon[i], polygon[(i + 1) % n]);
+                let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+                let l = dx.hypot(dy);
+                let nrm = [dy / l, -dx / l, 0.0];
+                (nrm, nrm[0] * p[0] + nrm[1] * p[1])
+            })
+            .collect();
+        planes.push(([0.0, 0.0, 1.0], c));
+        planes.push(([0.0, 0.0, -1.0], c));
+        planes
+    }
+
+    /// The (x, y) section of a prism or rhombus, counter-clockwise.
+    fn section_polygon(&self) -> Vec<[f64; 2]> {
+        let r = 0.5 * self.size[0].min(self.size[1]);
+        match self.shape {
+            Shape::Prism => {
+                let n = self.sides.unwrap_or(6);
+                (0..n)
+                    .map(|k| {
+                        let t = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                        [r * t.cos(), r * t.sin()]
+                    })
+                    .collect()
+            }
+            Shape::Rhombus => {
+                let half = 0.5 * self.angle_deg.unwrap_or(60.0).to_radians();
+                let (p, q) = (1.0f64, half.tan());
+                let k = r / p.max(q);
+                vec![[k * p, 0.0], [0.0, k * q], [-k * p, 0.0], [0.0, -k * q]]
+            }
+            _ => Vec::new(),
+        }
+    }
+
+    /// The holes of `drilled` and `counterbore`: centre (x, y) and the hole's
+    /// meridian profile (ρ, z) from the bottom face up to the top face.
+    fn holes(&self) -> Vec<([f64; 2], Vec<[f64; 2]>)> {
+        let [a, b, c] = self.size.map(|s| 0.5 * s);
+        let t = 0.5 * c;
+        let r = self.hole_radius.unwrap_or(0.1 * a.min(b));
+        match self.shape {
+            Shape::Drilled => [[0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5], [0.5, -0.5]]
+                .map(|[x, y]| ([x * a, y * b], vec![[r, -t], [r, t]]))
+                .to_vec(),
+            Shape::Counterbore => vec![(
+                [0.0, 0.0],
+                vec![[r, -t], [r, 0.0], [2.0 * r, 0.0], [2.0 * r, t]],
+            )],
+            _ => Vec::new(),
+        }
+    }
+
+    /// The (x, z) section of the L-block, counter-clockwise; extruded along y.
+    fn lblock_polygon(&self) -> Vec<[f64; 2]> {
+        let [a, _, c] = self.size.map(|s| 0.5 * s);
+        vec![[-a, -c], [a, -c], [a, 0.0], [0.0, 0.0], [0.0, c], [-a, c]]
+    }
+
+    /// The stack's meridian profile (ρ, z), counter-clockwise, starting on the axis.
+    fn stack_profile(&self) -> Vec<[f64; 2]> {
+        let [a, b, c] = self.size.map(|s| 0.5 * s);
+        let r = a.min(b);
+        let (z1, z2) = (-c + 2.0 * c / 3.0, -c + 4.0 * c / 3.0);
+        vec![
+            [0.0, -c],
+            [r, -c],
+            [r, z1],
+            [2.0 * r / 3.0, z1],
+            [2.0 * r / 3.0, z2],
+            [r / 3.0, z2],
+            [r / 3.0, c],
+            [0.0, c],
+        ]
     }
 
     /// Flange plate radius and the height of the plate's top face.
@@ -318,6 +645,104 @@ impl Geometry {
                 sd_polygon([rho, q[2]], &self.flange_profile(), false)
             }
             Shape::Octahedron => sd_octahedron(q, a.min(b).min(c)),
+            Shape::Prism | Shape::Rhombus => {
+                let d2 = sd_polygon([q[0], q[1]], &self.section_polygon(), true);
+                extrude(d2, q[2].abs() - c)
+            }
+            Shape::Tetrahedron => {
+                let planes = self.convex_planes();
+                let faces = convex::faces(&planes, &convex::vertices(&planes));
+                convex::signed_distance(q, &planes, &faces)
+            }
+            Shape::Lblock => {
+                let d2 = sd_polygon([q[0], q[2]], &self.lblock_polygon(), true);
+                extrude(d2, q[1].abs() - b)
+            }
+            Shape::Pocket => {
+                let (px, py) = (0.5 * a, 0.5 * b);
+                let rects = [
+                    // Outer bottom and sides.
+                    ([-a, -b, -c], [a, b, -c]),
+                    ([-a, -b, -c], [-a, b, c]),
+                    ([a, -b, -c], [a, b, c]),
+                    ([-a, -b, -c], [a, -b, c]),
+                    ([-a, b, -c], [a, b, c]),
+                    // The top's frame around the pocket.
+                    ([-a, py, c], [a, b, c]),
+                    ([-a, -b, c], [a, -py, c]),
+                    ([-a, -py, c], [-px, py, c]),
+                    ([px, -py, c], [a, py, c]),
+                    // The pocket's floor and walls.
+                    ([-px, -py, 0.0], [px, py, 0.0]),
+                    ([-px, -py, 0.0], [-px, py, c]),
+                    ([px, -py, 0.0], [px, py, c]),
+                    ([-px, -py, 0.0], [px, -py, c]),
+                    ([-px, py, 0.0], [px, py, c]),
+                ];
+                let d = rects
+                    .iter()
+                    .map(|&(lo, hi)| dist_box(q, lo, hi))
+                    .fold(f64::INFINITY, f64::min);
+                self.signed(q, d)
+            }
+            Shape::Drilled | Shape::Counterbore => {
+                let t = 0.5 * c;
+                let holes = self.holes();
+                // Side faces: the plate's box distance where the nearest point is
+                // on a side; the caps are the rectangle minus the hole discs.
+                let sides = [
+                    ([-a, -b, -t], [-a, b, t]),
+                    ([a, -b, -t], [a, b, t]),
+                    ([-a, -b, -t], [a, -b, t]),
+                    ([-a, b, -t], [a, b, t]),
+                ];
+                let mut d = sides
+                    .iter()
+                    .map(|&(lo, hi)| dist_box(q, lo, hi))
+                    .fold(f64::INFINITY, f64::min);
+                for (z, end) in [(t, 1usize), (-t, 0usize)] {
+                    let outside = (q[0].abs() - a).max(0.0).hypot((q[1].abs() - b).max(0.0));
+                    let d2 = if outside > 0.0 {
+                        outside
+                    } else {
+                        holes
+                            .iter()
+                            .map(|(cn, prof)| {
+                                let r = if end == 1 { prof[prof.len() - 1][0] } else { prof[0][0] };
+                                (r - (q[0] - cn[0]).hypot(q[1] - cn[1])).max(0.0)
+                            })
+                            .fold(0.0, f64::max)
+                    };
+                    d = d.min(d2.hypot(q[2] - z));
+                }
+                for (cn, prof) in &holes {
+                    let rho = (q[0] - cn[0]).hypot(q[1] - cn[1]);
+                    for w in prof.windows(2) {
+                        d = d.min(seg_dist_2d([rho, q[2]], w[0], w[1]));
+                    }
+                }
+                self.signed(q, d)
+            }
+            Shape::Stack => {
+                let rho = q[0].hypot(q[1]);
+                sd_polygon([rho, q[2]], &self.stack_profile(), false)
+            }
+            Shape::Sphere => norm(q) - a.min(b).min(c),
+            Shape::Ellipsoid | Shape::Torus | Shape::Blob => self.smooth().signed_distance(q),
+        }
+    }
+
+    /// `d` with the sign of the local point's side (negative inside), by the parts.
+    fn signed(&self, q: [f64; 3], d: f64) -> f64 {
+        let inside: f64 = self
+            .parts()
+            .iter()
+            .map(|(p, sgn)| if p.contains(q) { *sgn } else { 0.0 })
+            .sum();
+        if inside > 0.5 {
+            -d
+        } else {
+            d
         }
     }
 
@@ -344,7 +769,48 @@ impl Geometry {
                 }
                 out
             }
-            Shape::Cylinder | Shape::Flange => Vec::new(),
+            Shape::Cylinder
+            | Shape::Flange
+            | Shape::Stack
+            | Shape::Sphere
+            | Shape::Ellipsoid
+            | Shape::Torus
+            | Shape::Blob => Vec::new(),
+            Shape::Prism | Shape::Rhombus | Shape::Tetrahedron => {
+                let planes = self.convex_planes();
+                let verts = convex::vertices(&planes);
+                let edges = convex::edges(&planes, &verts);
+                verts
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| (v.p, edges.iter().filter(|e| e.0 == i || e.1 == i).count()))
+                    .collect()
+            }
+            Shape::Lblock => {
+                let poly = self.lblock_polygon();
+                let mut out = Vec::new();
+                for y in [-b, b] {
+                    out.extend(poly.iter().map(|v| ([v[0], y, v[1]], 3)));
+                }
+                out
+            }
+            Shape::Pocket | Shape::Drilled | Shape::Counterbore => {
+                let t = if self.shape == Shape::Pocket { c } else { 0.5 * c };
+                let mut out: Vec<([f64; 3], usize)> = (0..8)
+                    .map(|i| {
+                        let s = |bit: usize| if i >> bit & 1 == 1 { 1.0 } else { -1.0 };
+                        ([s(0) * a, s(1) * b, s(2) * t], 3)
+                    })
+                    .collect();
+                if self.shape == Shape::Pocket {
+                    for z in [c, 0.0] {
+                        for (sx, sy) in [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)] {
+                            out.push(([sx * 0.5 * a, sy * 0.5 * b, z], 3));
+                        }
+                    }
+                }
+                out
+            }
             Shape::Octahedron => {
                 let r = a.min(b).min(c);
                 (0..6)
@@ -381,6 +847,97 @@ impl Geometry {
             Shape::Octahedron => {
                 octahedron_edges(0.5 * self.size[0].min(self.size[1]).min(self.size[2]))
             }
+            Shape::Prism | Shape::Rhombus | Shape::Tetrahedron => {
+                let planes = self.convex_planes();
+                let verts = convex::vertices(&planes);
+                convex::edges(&planes, &verts)
+                    .into_iter()
+                    .map(|(va, vb, i, j)| EdgeFeature {
+                        curve: EdgeCurve::Segment {
+                            a: verts[va].p,
+                            b: verts[vb].p,
+                        },
+                        normals: (planes[i].0, planes[j].0),
+                        convex: true,
+                    })
+                    .collect()
+            }
+            Shape::Lblock => self.prism_edges(&self.lblock_polygon()),
+            Shape::Pocket => {
+                let [a, b, c] = self.size.map(|s| 0.5 * s);
+                let (px, py) = (0.5 * a, 0.5 * b);
+                let mut out = self.prism_edges(&box_section(self.size));
+                let seg = |p: [f64; 3], q: [f64; 3], n1: [f64; 3], n2: [f64; 3], convex: bool| {
+                    EdgeFeature {
+                        curve: EdgeCurve::Segment { a: p, b: q },
+                        normals: (n1, n2),
+                        convex,
+                    }
+                };
+                let up = [0.0, 0.0, 1.0];
+                for (z, convex) in [(c, true), (0.0, false)] {
+                    for sy in [-1.0, 1.0] {
+                        out.push(seg(
+                            [-px, sy * py, z],
+                            [px, sy * py, z],
+                            up,
+                            [0.0, -sy, 0.0],
+                            convex,
+                        ));
+                    }
+                    for sx in [-1.0, 1.0] {
+                        out.push(seg(
+                            [sx * px, -py, z],
+                            [sx * px, py, z],
+                            up,
+                            [-sx, 0.0, 0.0],
+                            convex,
+                        ));
+                    }
+                }
+                for (sx, sy) in [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)] {
+                    out.push(seg(
+                        [sx * px, sy * py, 0.0],
+                        [sx * px, sy * py, c],
+                        [-sx, 0.0, 0.0],
+                        [0.0, -sy, 0.0],
+                        false,
+                    ));
+                }
+                out
+            }
+            Shape::Drilled | Shape::Counterbore => {
+                let t = 0.5 * self.size[2];
+                let a = 0.5 * self.size[0];
+                let mut out = self.prism_edges(&[[-a, -t], [a, -t], [a, t], [-a, t]]);
+                for (cn, prof) in self.holes() {
+                    let n = prof.len();
+                    for (i, v) in prof.iter().enumerate() {
+                        // Bottom rim: the cap faces down; every other vertex has a
+                        // face looking up (top cap or bore floor). The hole walls'
+                        // outward normal points at the axis. Only the bore's
+                        // floor/wall edge (a vertex whose profile turns outward
+                        // then up) is concave.
+                        let cap = if i == 0 { -1.0 } else { 1.0 };
+                        let convex = !(i > 0 && i + 1 < n && prof[i - 1][0] < v[0]);
+                        out.push(circle_at(cn, v[0], v[1], cap, -1.0, convex));
+                    }
+                }
+                out
+            }
+            Shape::Stack => {
+                let p = self.stack_profile();
+                (1..p.len() - 1)
+                    .map(|i| {
+                        // Convex where the profile turns left (counter-clockwise).
+                        let (u, v, w) = (p[i - 1], p[i], p[i + 1]);
+                        let turn = (v[0] - u[0]) * (w[1] - v[1]) - (v[1] - u[1]) * (w[0] - v[0]);
+                        let cap = if v[1] == p[0][1] { -1.0 } else { 1.0 };
+                        circle_at([0.0; 2], v[0], v[1], cap, 1.0, turn > 0.0)
+                    })
+                    .collect()
+            }
+            Shape::Sphere | Shape::Ellipsoid | Shape::Torus | Shape::Blob => Vec::new(),
         }
     }
 
@@ -442,11 +999,30 @@ fn box_section(size: [f64; 3]) -> Vec<[f64; 2]> {
 
 /// A circular edge about the z axis between a cap (normal ±z) and a side (radial).
 fn circle(radius: f64, z: f64, cap_normal_z: f64, convex: bool) -> EdgeFeature {
+    circle_at([0.0; 2], radius, z, cap_normal_z, 1.0, convex)
+}
+
+/// A circular edge about the axis through `center` between a face of normal
+/// ±z and a cylindrical wall whose outward normal at the circle's point of
+/// angle 0 is `wall_x`·x (+1 for a solid cylinder, −1 for a hole).
+fn circle_at(
+    center: [f64; 2],
+    radius: f64,
+    z: f64,
+    cap_normal_z: f64,
+    wall_x: f64,
+    convex: bool,
+) -> EdgeFeature {
     EdgeFeature {
-        curve: EdgeCurve::Circle { radius, z },
-        normals: ([0.0, 0.0, cap_normal_z], [1.0, 0.0, 0.0]),
+        curve: EdgeCurve::Circle { radius, z, center },
+        normals: ([0.0, 0.0, cap_normal_z], [wall_x, 0.0, 0.0]),
         convex,
     }
+}
+
+/// Distance from q to the axis-aligned box [lo, hi] (which may be flat).
+fn dist_box(q: [f64; 3], lo: [f64; 3], hi: [f64; 3]) -> f64 {
+    norm([0, 1, 2].map(|d| (lo[d] - q[d]).max(q[d] - hi[d]).max(0.0)))
 }
 
 /// The 12 edges of |x|+|y|+|z| ≤ r: between vertices on different axes, each
@@ -548,7 +1124,7 @@ fn sd_octahedron(q: [f64; 3], r: f64) -> f64 {
 }
 
 /// Distance from `p` to a triangle (Ericson, Real-Time Collision Detection §5.1.5).
-fn dist_point_triangle(p: [f64; 3], t: [[f64; 3]; 3]) -> f64 {
+pub(crate) fn dist_point_triangle(p: [f64; 3], t: [[f64; 3]; 3]) -> f64 {
     let [a, b, c] = t;
     let (ab, ac, ap) = (sub(b, a), sub(c, a), sub(p, a));
     let (d1, d2) = (dot(ab, ap), dot(ac, ap));
@@ -605,6 +1181,15 @@ pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// a × b.
+pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
 /// |a|.
 pub(crate) fn norm(a: [f64; 3]) -> f64 {
     dot(a, a).sqrt()
@@ -629,6 +1214,9 @@ mod tests {
             shape,
             size,
             frame: Frame::new([0.0; 3], [0.0; 3]),
+            sides: Some(6),
+            angle_deg: Some(60.0),
+            hole_radius: Some(0.2),
         }
     }
 
@@ -700,20 +1288,62 @@ mod tests {
                         .wrapping_add(1442695040888963407);
                     *v = ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 4.0;
                 }
-                let count = parts.iter().filter(|part| inside_part(part, p)).count();
+                let count: f64 = parts
+                    .iter()
+                    .map(|(part, sign)| if part.contains(p) { *sign } else { 0.0 })
+                    .sum();
                 let inside = g.signed_distance(p) < 0.0;
-                assert_eq!(count, inside as usize, "{shape} at {p:?}");
+                assert_eq!(count, inside as usize as f64, "{shape} at {p:?}");
             }
         }
     }
 
-    fn inside_part(part: &Part, q: [f64; 3]) -> bool {
-        match *part {
-            Part::Box { lo, hi } => (0..3).all(|d| q[d] > lo[d] && q[d] < hi[d]),
-            Part::Cylinder { radius, z0, z1 } => {
-                q[0].hypot(q[1]) < radius && q[2] > z0 && q[2] < z1
-            }
-            Part::Octahedron { r } => q[0].abs() + q[1].abs() + q[2].abs() < r,
+    #[test]
+    fn distances_are_exact_on_known_points_of_the_new_shapes() {
+        // Pocket: A = B = C = 4 (half 2), pocket |x|,|y| ≤ 1, z ≥ 0.
+        let g = geom(Shape::Pocket, [4.0, 4.0, 4.0]);
+        assert!((g.signed_distance([0.0, 0.0, 0.5]) - 0.5).abs() < 1e-12);
+        assert!((g.signed_distance([1.5, 0.0, 1.0]) + 0.5).abs() < 1e-12);
+        assert!((g.signed_distance([0.0, 0.0, -0.5]) + 0.5).abs() < 1e-12);
+        // Drilled: plate |z| ≤ 1, holes r 0.2 at (±1, ±1).
+        let d = geom(Shape::Drilled, [4.0, 4.0, 4.0]);
+        assert!((d.signed_distance([1.0, 1.0, 0.0]) - 0.2).abs() < 1e-12);
+        assert!((d.signed_distance([1.3, 1.0, 0.0]) + 0.1).abs() < 1e-12);
+        assert!((d.signed_distance([1.0, 1.0, 1.5]) - (0.5f64).hypot(0.2)).abs() < 1e-12);
+        assert!((d.signed_distance([0.0, 0.0, 0.9]) + 0.1).abs() < 1e-12);
+        // Counterbore: through-hole r 0.2 below z = 0, bore 0.4 above.
+        let c = geom(Shape::Counterbore, [4.0, 4.0, 4.0]);
+        assert!((c.signed_distance([0.3, 0.0, -0.5]) + 0.1).abs() < 1e-12);
+        assert!((c.signed_distance([0.3, 0.0, 0.5]) - 0.1).abs() < 1e-12);
+        assert!((c.signed_distance([0.3, 0.0, -0.05]) + 0.05).abs() < 1e-12);
+        // Prism (hexagon of circumradius 2): apothem √3.
+        let p = geom(Shape::Prism, [4.0, 4.0, 4.0]);
+        assert!((p.signed_distance([0.0; 3]) + 3f64.sqrt()).abs() < 1e-12);
+        let t = geom(Shape::Tetrahedron, [2.0, 2.0, 2.0]);
+        assert!((t.signed_distance([0.0; 3]) + 1.0 / 3f64.sqrt()).abs() < 1e-12);
+        let s = geom(Shape::Torus, [10.0, 10.0, 10.0]);
+        assert!((s.signed_distance([3.25, 0.0, 0.0]) + 1.75).abs() < 1e-12);
+    }
+
+    #[test]
+    fn convex_shapes_have_the_documented_features() {
+        let count = |g: &Geometry| (g.corners().len(), g.edges().len());
+        assert_eq!(count(&geom(Shape::Prism, [4.0; 3])), (12, 18));
+        assert_eq!(count(&geom(Shape::Rhombus, [4.0; 3])), (8, 12));
+        assert_eq!(count(&geom(Shape::Tetrahedron, [4.0; 3])), (4, 6));
+        let mut g = geom(Shape::Prism, [4.0; 3]);
+        g.sides = Some(8);
+        let side = g
+            .edges()
+            .into_iter()
+            .filter(|e| e.normals.0[2] == 0.0 && e.normals.1[2] == 0.0)
+            .map(|e| e.dihedral_deg())
+            .collect::<Vec<_>>();
+        assert_eq!(side.len(), 8);
+        assert!(side.iter().all(|d| (d - 135.0).abs() < 1e-9), "{side:?}");
+        let t = geom(Shape::Tetrahedron, [4.0; 3]);
+        for e in t.edges() {
+            assert!((e.dihedral_deg() - (1.0f64 / 3.0).acos().to_degrees()).abs() < 1e-9);
         }
     }
 }

@@ -25,8 +25,10 @@
 //! (splitmix64), so the bytes do not depend on thread count or slab size.
 
 mod blur;
+mod convex;
 mod erf;
 mod geometry;
+mod smooth;
 mod truth;
 mod volume;
 
@@ -69,6 +71,13 @@ pub struct SynthSpec {
     pub range: Option<[f64; 2]>,
     /// Worker threads for slice generation; 0 = all cores.
     pub threads: usize,
+    /// Number of sides of a `prism` (≥ 3).
+    pub sides: usize,
+    /// Acute angle of a `rhombus`, degrees (10 to 90).
+    pub angle_deg: f64,
+    /// Through-hole radius of `drilled` and `counterbore`, in voxels of the
+    /// smallest spacing.
+    pub hole_radius: f64,
 }
 
 impl Default for SynthSpec {
@@ -87,6 +96,9 @@ impl Default for SynthSpec {
             dtype: Dtype::U16,
             range: None,
             threads: 0,
+            sides: 6,
+            angle_deg: 60.0,
+            hole_radius: 3.0,
         }
     }
 }
@@ -159,6 +171,10 @@ impl SynthSpec {
             shape: self.shape,
             size: self.size(),
             frame: Frame::new(self.center(), self.rotate_deg),
+            sides: (self.shape == Shape::Prism).then_some(self.sides),
+            angle_deg: (self.shape == Shape::Rhombus).then_some(self.angle_deg),
+            hole_radius: matches!(self.shape, Shape::Drilled | Shape::Counterbore)
+                .then(|| self.hole_radius * min3(self.spacing)),
         }
     }
 
@@ -209,7 +225,42 @@ impl SynthSpec {
                 self.noise
             ));
         }
+        self.validate_shape_options()?;
         self.validate_range()
+    }
+
+    fn validate_shape_options(&self) -> Result<()> {
+        let usage = |m: String| Err(Error::Usage(m));
+        if self.shape == Shape::Prism && !(3..=64).contains(&self.sides) {
+            return usage(format!(
+                "--sides: a prism needs 3 to 64 sides, got {}",
+                self.sides
+            ));
+        }
+        if self.shape == Shape::Rhombus
+            && !(self.angle_deg.is_finite() && (10.0..=90.0).contains(&self.angle_deg))
+        {
+            return usage(format!(
+                "--angle: the rhombus's acute angle must be 10 to 90 degrees, got {}",
+                self.angle_deg
+            ));
+        }
+        if matches!(self.shape, Shape::Drilled | Shape::Counterbore) {
+            let size = self.size();
+            let m = 0.5 * size[0].min(size[1]);
+            // Drilled: the holes at (±A/4, ±B/4) stay apart and inside the plate
+            // for r < m/2; counterbore: the bore (2r) stays inside for 2r < m.
+            let max_world = 0.45 * m;
+            let r = self.hole_radius * min3(self.spacing);
+            if !(self.hole_radius.is_finite() && self.hole_radius > 0.0 && r < max_world) {
+                return usage(format!(
+                    "--hole-radius: must be positive and below {:.3} voxels for this size, got {}",
+                    max_world / min3(self.spacing),
+                    self.hole_radius
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn validate_range(&self) -> Result<()> {

@@ -117,13 +117,17 @@ pub fn ground_truth(spec: &SynthSpec) -> GroundTruth {
                     false,
                     norm(sub(b, a)),
                 ),
-                EdgeCurve::Circle { radius, z } => {
+                EdgeCurve::Circle {
+                    radius,
+                    z,
+                    center: [cx, cy],
+                } => {
                     let len = 2.0 * std::f64::consts::PI * radius;
                     let n = ((len / max_seg).ceil() as usize).max(16);
                     let pts = (0..=n)
                         .map(|i| {
                             let a = 2.0 * std::f64::consts::PI * (i % n) as f64 / n as f64;
-                            frame.to_world([radius * a.cos(), radius * a.sin(), z])
+                            frame.to_world([cx + radius * a.cos(), cy + radius * a.sin(), z])
                         })
                         .collect();
                     (pts, true, len)

@@ -26,7 +26,8 @@ pub struct SynthVolume {
     geometry: Geometry,
     sigma: f64,
     range: [f64; 2],
-    parts: Vec<(Part, Blurred)>,
+    /// (part, its sign, its blur).
+    parts: Vec<(Part, f64, Blurred)>,
     rules: Rules,
     threads: usize,
     next_z: usize,
@@ -42,7 +43,10 @@ impl SynthVolume {
         let parts = geometry
             .parts()
             .into_iter()
-            .map(|p| (p, Blurred::new(&p, sigma, &rules)))
+            .map(|(p, sign)| {
+                let b = Blurred::new(&p, sigma, &rules);
+                (p, sign, b)
+            })
             .collect();
         let threads = match spec.threads {
             0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
@@ -100,7 +104,7 @@ impl SynthVolume {
         let f: f64 = self
             .parts
             .iter()
-            .map(|(_, b)| b.value(q, self.sigma, &self.rules))
+            .map(|(_, sign, b)| sign * b.value(q, self.sigma, &self.rules))
             .sum();
         f.clamp(0.0, 1.0)
     }
@@ -119,10 +123,10 @@ impl SynthVolume {
         let [bg, mat] = self.range;
         let q = self.geometry.frame.to_local(p);
         let (mut f, mut g) = (0.0, [0.0; 3]);
-        for (_, b) in &self.parts {
+        for (_, sign, b) in &self.parts {
             let (v, d) = b.value_grad(q, self.sigma, &self.rules);
-            f += v;
-            (0..3).for_each(|i| g[i] += d[i]);
+            f += sign * v;
+            (0..3).for_each(|i| g[i] += sign * d[i]);
         }
         let g = self.geometry.frame.vec_to_world(g);
         let c = mat - bg;
@@ -176,7 +180,7 @@ impl SynthVolume {
         let q0 = frame.to_local(g.world([0.0, j as f64, k as f64]));
         let u = frame.vec_to_local([g.spacing[0], 0.0, 0.0]);
         let reach = WINDOW * self.sigma;
-        for (part, blurred) in &self.parts {
+        for (part, sign, blurred) in &self.parts {
             let (lo, hi) = part.bounds();
             let grow = |v: [f64; 3], s: f64| v.map(|x| x + s * reach);
             let Some((i0, i1)) = clip_row(q0, u, grow(lo, -1.0), grow(hi, 1.0), nx, true) else {
@@ -188,11 +192,11 @@ impl SynthVolume {
                 .unwrap_or((1, 0));
             for (i, v) in f.iter_mut().enumerate().take(i1 + 1).skip(i0) {
                 if i >= inner.0 && i <= inner.1 {
-                    *v += 1.0;
+                    *v += sign;
                 } else {
                     let t = i as f64;
                     let q = [q0[0] + t * u[0], q0[1] + t * u[1], q0[2] + t * u[2]];
-                    *v += blurred.value(q, self.sigma, &self.rules);
+                    *v += sign * blurred.value(q, self.sigma, &self.rules);
                 }
             }
         }
