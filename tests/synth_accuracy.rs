@@ -77,6 +77,19 @@ fn plane_normals(shape: Shape) -> Vec<[f64; 3]> {
         Shape::Box | Shape::Block => vec![[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
         Shape::Cylinder | Shape::Flange => vec![[0.0, 0.0, 1.0]],
         Shape::Octahedron => vec![[k, k, k], [k, k, -k], [k, -k, k], [k, -k, -k]],
+        Shape::Prism => (0..3)
+            .map(|i| {
+                let t = std::f64::consts::PI * (2.0 * i as f64 + 1.0) / 6.0;
+                [t.cos(), t.sin(), 0.0]
+            })
+            .chain([[0.0, 0.0, 1.0]])
+            .collect(),
+        Shape::Rhombus => {
+            let (s, c) = 30f64.to_radians().sin_cos();
+            vec![[s, c, 0.0], [s, -c, 0.0], [0.0, 0.0, 1.0]]
+        }
+        Shape::Tetrahedron => vec![[k, k, k], [k, -k, -k], [-k, k, -k], [-k, -k, k]],
+        _ => vec![[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
     }
 }
 
@@ -228,6 +241,12 @@ fn brute_polar(spec: &SynthSpec, p: [f64; 3], sigma: f64) -> (f64, [f64; 3]) {
     let rects: Vec<(f64, f64, f64)> = match spec.shape {
         Shape::Cylinder => vec![(r1, -c, c)],
         Shape::Flange => vec![(r1, -c, -c + 0.8 * c), (0.5 * r1, -c + 0.8 * c, c)],
+        // Documented: radii R, 2R/3, R/3, each a third of the height.
+        Shape::Stack => vec![
+            (r1, -c, -c / 3.0),
+            (2.0 * r1 / 3.0, -c / 3.0, c / 3.0),
+            (r1 / 3.0, c / 3.0, c),
+        ],
         _ => unreachable!("polar reference is for solids of revolution"),
     };
     let f = spec.geometry().frame;
@@ -268,7 +287,7 @@ fn brute_polar(spec: &SynthSpec, p: [f64; 3], sigma: f64) -> (f64, [f64; 3]) {
 
 fn brute(spec: &SynthSpec, p: [f64; 3], sigma: f64) -> (f64, [f64; 3]) {
     match spec.shape {
-        Shape::Cylinder | Shape::Flange => brute_polar(spec, p, sigma),
+        Shape::Cylinder | Shape::Flange | Shape::Stack => brute_polar(spec, p, sigma),
         _ => brute_lines(spec, p, sigma),
     }
 }
@@ -281,6 +300,7 @@ fn rotated(shape: Shape, rot: [f64; 3]) -> SynthSpec {
         rotate_deg: rot,
         blur: SIGMA,
         dtype: crease::volume::Dtype::F64,
+        hole_radius: 1.5,
         ..Default::default()
     }
 }
@@ -317,6 +337,15 @@ fn probe_points(shape: Shape, spec: &SynthSpec) -> Vec<[f64; 3]> {
             [3.0, 3.0, 0.2],
             [0.0, 0.5, -6.4],
         ],
+        // Near a corner, a side edge and a cap edge.
+        Shape::Prism => vec![[6.0, 0.2, 5.8], [5.9, 0.3, 0.0], [4.5, 2.4, -6.1]],
+        Shape::Rhombus => vec![[6.0, 0.0, 5.7], [5.8, 0.2, 0.0], [0.0, 3.3, 6.2]],
+        Shape::Tetrahedron => vec![[5.7, 5.8, 6.0], [6.0, 0.2, 0.1], [0.0, 0.0, -3.5]],
+        // The concave edges and inner corners.
+        Shape::Lblock => vec![[0.3, 0.0, 0.2], [0.2, 6.0, -0.3], [-6.0, 5.8, 6.1]],
+        Shape::Pocket => vec![[3.0, 3.0, 0.2], [3.1, 2.9, 6.0], [0.0, 3.2, 3.0]],
+        Shape::Stack => vec![[4.0, 0.0, -2.0], [2.0, 0.1, 2.1], [6.1, 0.0, -6.0]],
+        _ => Vec::new(),
     };
     local.into_iter().map(|q| g.frame.to_world(q)).collect()
 }
@@ -330,7 +359,11 @@ fn blurred_density_and_gradient_equal_a_brute_force_convolution() {
         let (mut worst, mut worst_angle) = (0.0f64, 0.0f64);
         let spec = rotated(shape, rot);
         let vol = SynthVolume::new(&spec).unwrap();
-        for p in probe_points(shape, &spec) {
+        let probes = probe_points(shape, &spec);
+        if probes.is_empty() {
+            continue; // drilled/counterbore (box − cylinders, both tested) and the smooth controls (below)
+        }
+        for p in probes {
             let (b, gb) = brute(&spec, p, SIGMA);
             let f = vol.field(p);
             let (fg, g) = vol.density_and_gradient(p);
@@ -450,7 +483,10 @@ fn gradient_matches_central_differences_of_density() {
             let mag = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
             for d in 0..3 {
                 assert!(
-                    (fd[d] - g[d]).abs() < 1e-4 * mag + 1e-6,
+                    // The smooth controls' line rule follows q (its direction is
+                    // the normal there): at this small size (radii ≈ 4σ) that
+                    // costs ~3e-4 of |∇F|.
+                    (fd[d] - g[d]).abs() < if shape.is_smooth() { 2e-3 } else { 1e-4 } * mag + 1e-6,
                     "{shape} at {p:?}: fd {fd:?} vs {g:?}"
                 );
             }
@@ -534,4 +570,166 @@ fn half_level_of_a_curved_side_lies_sigma_squared_over_2r_inside() {
         (inset - predicted).abs() < 0.1 * predicted,
         "inset {inset} vs σ²/2R {predicted}"
     );
+}
+
+/// The smooth controls against brute-force references: the ball's closed form
+/// itself against a radial reference, the others against 3-D Gauss–Legendre over
+/// the Gaussian's support in the shape's own coordinates (exact along the
+/// radius of a star-shaped solid, over the tube's disc for the torus).
+#[test]
+fn smooth_controls_equal_brute_force_references() {
+    let rot = [17.0, -31.0, 44.0];
+    let s = SIGMA;
+    for shape in [Shape::Sphere, Shape::Ellipsoid, Shape::Torus, Shape::Blob] {
+        // Radii of curvature ≥ 6σ (the tube of the torus): the line method's
+        // documented range.
+        let spec = SynthSpec {
+            size: Some([30.0; 3]),
+            ..rotated(shape, rot)
+        };
+        let vol = SynthVolume::new(&spec).unwrap();
+        let g = spec.geometry();
+        let m = 15.0; // min half-size
+                      // Radial function of the star-shaped ones (documented dims).
+        let radial = |u: [f64; 3]| -> f64 {
+            match shape {
+                Shape::Sphere => m,
+                Shape::Ellipsoid => {
+                    let a = [m, 0.7 * m, 0.5 * m];
+                    1.0 / (0..3).map(|i| (u[i] / a[i]).powi(2)).sum::<f64>().sqrt()
+                }
+                _ => {
+                    let r0 = 0.8 * m;
+                    r0 * (1.0
+                        + 0.15 * 0.5 * (3.0 * u[2] * u[2] - 1.0)
+                        + 0.1 * (u[0].powi(3) - 3.0 * u[0] * u[1] * u[1]))
+                }
+            }
+        };
+        let probes: Vec<[f64; 3]> = match shape {
+            Shape::Torus => vec![
+                [m, 0.0, 0.0],
+                [0.25 * m, 0.1 * m, 0.3],
+                [0.65 * m, 0.0, 0.33 * m],
+            ],
+            _ => vec![
+                [radial([1.0, 0.0, 0.0]), 0.3, 0.0],
+                [0.2, 0.0, 0.98 * radial([0.0, 0.0, 1.0])],
+                [0.5 * m, 0.45 * m, 0.4 * m],
+            ],
+        };
+        let mut worst: f64 = 0.0;
+        for q in probes {
+            let f = vol.field(g.frame.to_world(q));
+            let b = if shape == Shape::Torus {
+                brute_torus(q, 0.65 * m, 0.35 * m, s)
+            } else {
+                brute_star(q, &radial, s)
+            };
+            worst = worst.max((f - b).abs());
+            assert!((f - b).abs() < 1e-4, "{shape} at {q:?}: {f} vs brute {b}");
+        }
+        eprintln!("{shape}: worst |F − brute| {worst:.1e} of the contrast");
+    }
+}
+
+/// Star-shaped solid |x| ≤ r(x/|x|): in spherical coordinates about the
+/// centre, the radial integral of the Gaussian exact (∫ρ² e^{−(ρ−μ)²/2σ²}),
+/// the angles by Gauss–Legendre in cos θ and φ on fine panels.
+fn brute_star(q: [f64; 3], radial: &dyn Fn([f64; 3]) -> f64, s: f64) -> f64 {
+    let pdf = |x: f64| (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    let qq = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
+    let (nt, np) = (400, 800);
+    let mut sum = 0.0;
+    for it in 0..nt {
+        for (x, w) in GL4 {
+            let ct = -1.0 + 2.0 * (it as f64 + 0.5 + 0.5 * x) / nt as f64;
+            let wt = w / nt as f64;
+            let st = (1.0 - ct * ct).max(0.0).sqrt();
+            for ip in 0..np {
+                for (y, v) in GL4 {
+                    let ph = 2.0 * std::f64::consts::PI * (ip as f64 + 0.5 + 0.5 * y) / np as f64;
+                    let wp = v * std::f64::consts::PI / np as f64;
+                    let u = [st * ph.cos(), st * ph.sin(), ct];
+                    let mu = u[0] * q[0] + u[1] * q[1] + u[2] * q[2];
+                    let perp2 = (qq * qq - mu * mu).max(0.0);
+                    let r = radial(u);
+                    // ∫₀^r ρ² g(ρ − μ) dρ with g the 1-D N(0, σ²) density, exactly.
+                    let (a, b) = (-mu / s, (r - mu) / s);
+                    let phi_cdf = |t: f64| 0.5 * crease::synth::erfc(-t / std::f64::consts::SQRT_2);
+                    let m0 = phi_cdf(b) - phi_cdf(a);
+                    let m1 = s * (pdf(a) - pdf(b));
+                    let m2 = s * s * (m0 + a * pdf(a) - b * pdf(b));
+                    let radial_int = mu * mu * m0 + 2.0 * mu * m1 + m2;
+                    // The 3-D density's other two factors: e^{−perp²/2σ²}/(2πσ²).
+                    let f = radial_int * (-0.5 * perp2 / (s * s)).exp()
+                        / (2.0 * std::f64::consts::PI * s * s);
+                    sum += wt * wp * f;
+                }
+            }
+        }
+    }
+    sum
+}
+
+/// The torus by 3-D Gauss–Legendre over (φ, tube radius, tube angle).
+fn brute_torus(q: [f64; 3], big: f64, small: f64, s: f64) -> f64 {
+    let norm = 1.0 / ((2.0 * std::f64::consts::PI).powf(1.5) * s * s * s);
+    let (nphi, ns, npsi) = (600, 40, 200);
+    let mut sum = 0.0;
+    for ip in 0..nphi {
+        for (x, w) in GL4 {
+            let ph = 2.0 * std::f64::consts::PI * (ip as f64 + 0.5 + 0.5 * x) / nphi as f64;
+            let wph = w * std::f64::consts::PI / nphi as f64;
+            let (sp, cp) = ph.sin_cos();
+            for is in 0..ns {
+                for (y, v) in GL4 {
+                    let r = small * (is as f64 + 0.5 + 0.5 * y) / ns as f64;
+                    let wr = v * 0.5 * small / ns as f64;
+                    for ia in 0..npsi {
+                        let a = 2.0 * std::f64::consts::PI * ia as f64 / npsi as f64;
+                        let wa = 2.0 * std::f64::consts::PI / npsi as f64;
+                        let rho = big + r * a.cos();
+                        let p = [rho * cp, rho * sp, r * a.sin()];
+                        let d2 = (0..3).map(|i| (p[i] - q[i]).powi(2)).sum::<f64>();
+                        if d2 > 81.0 * s * s {
+                            continue;
+                        }
+                        sum += wph * wr * wa * rho * r * norm * (-0.5 * d2 / (s * s)).exp();
+                    }
+                }
+            }
+        }
+    }
+    sum
+}
+
+#[test]
+fn half_level_lies_on_the_flat_faces_of_the_new_shapes() {
+    // At a face centre ≥ 7σ from every edge, F = 1/2 to 1e-9, so the isovalue
+    // crossing along the normal (slope φ(0)/σ) is within 1e-8 voxel of the face.
+    let rot = [17.0, -31.0, 44.0];
+    let big = |shape| SynthSpec {
+        size: Some([40.0; 3]),
+        dims: [24, 24, 24],
+        ..rotated(shape, rot)
+    };
+    let cases: [(Shape, [f64; 3]); 6] = [
+        (Shape::Prism, [20.0 * 0.75, 20.0 * 3f64.sqrt() / 4.0, 0.0]),
+        (Shape::Prism, [0.0, 0.0, 20.0]),
+        (Shape::Tetrahedron, [-20.0 / 3.0, -20.0 / 3.0, -20.0 / 3.0]),
+        (Shape::Pocket, [0.0, 0.0, 0.0]),
+        (Shape::Lblock, [10.0, 0.0, 0.0]),
+        (Shape::Drilled, [0.0, 0.0, 10.0]),
+    ];
+    for (shape, q) in cases {
+        let spec = big(shape);
+        let vol = SynthVolume::new(&spec).unwrap();
+        let f = vol.field(spec.geometry().frame.to_world(q));
+        let offset = (f - 0.5) / (0.398_942_280_401_432_7 / SIGMA);
+        assert!(
+            offset.abs() < 0.01 && (f - 0.5).abs() < 1e-9,
+            "{shape} {q:?}: F {f}"
+        );
+    }
 }

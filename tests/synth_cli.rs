@@ -119,7 +119,10 @@ fn bad_options_are_usage_errors_that_name_the_flag() {
             ],
             "--noise",
         ),
-        (&["synth", "sphere", "--dims", "4,4,4", "-o", out], "shape"),
+        (
+            &["synth", "dodecahedron", "--dims", "4,4,4", "-o", out],
+            "shape",
+        ),
         (
             &[
                 "synth",
@@ -150,4 +153,245 @@ fn bad_options_are_usage_errors_that_name_the_flag() {
         0,
         "nothing left behind"
     );
+}
+
+/// Runs `crease synth SHAPE --dims 40,40,40 ARGS --truth` and reads the truth back.
+fn truth_of(shape: &str, extra: &[&str]) -> GroundTruth {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("v.nhdr");
+    let truth = dir.path().join("v.json");
+    let mut args = vec![
+        "synth",
+        shape,
+        "--dims",
+        "40,40,40",
+        "--rotate",
+        "20,-35,50",
+    ];
+    args.extend_from_slice(extra);
+    args.extend([
+        "--truth",
+        truth.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let o = common::run(&args);
+    assert!(
+        o.status.success(),
+        "{shape}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    GroundTruth::read(&truth).unwrap()
+}
+
+/// (corners, edges, concave edges, corners of degree 3).
+fn counts(t: &GroundTruth) -> (usize, usize, usize, usize) {
+    (
+        t.corners.len(),
+        t.sharp_edges.len(),
+        t.sharp_edges.iter().filter(|e| !e.convex).count(),
+        t.corners.iter().filter(|c| c.edges == 3).count(),
+    )
+}
+
+fn close(a: f64, b: f64, what: &str) {
+    assert!(
+        (a - b).abs() < 1e-9 * b.abs().max(1.0),
+        "{what}: {a} vs {b}"
+    );
+}
+
+#[test]
+fn every_new_shape_has_its_documented_features_through_the_cli() {
+    let side = crease::synth::DEFAULT_SIZE_FRACTION * 39.0;
+    let h = 0.5 * side;
+    let cases: [(&str, &[&str], (usize, usize, usize, usize)); 14] = [
+        ("prism", &[], (12, 18, 0, 12)),
+        ("prism", &["--sides", "8"], (16, 24, 0, 16)),
+        ("rhombus", &[], (8, 12, 0, 8)),
+        ("tetrahedron", &[], (4, 6, 0, 4)),
+        ("lblock", &[], (12, 18, 1, 12)),
+        ("pocket", &[], (16, 24, 8, 16)),
+        ("drilled", &[], (8, 20, 0, 8)),
+        ("counterbore", &[], (8, 16, 1, 8)),
+        ("stack", &[], (0, 6, 2, 0)),
+        ("sphere", &[], (0, 0, 0, 0)),
+        ("ellipsoid", &[], (0, 0, 0, 0)),
+        ("torus", &[], (0, 0, 0, 0)),
+        ("blob", &[], (0, 0, 0, 0)),
+        ("rhombus", &["--angle", "40"], (8, 12, 0, 8)),
+    ];
+    for (shape, extra, expect) in cases {
+        let t = truth_of(shape, extra);
+        assert_eq!(counts(&t), expect, "{shape} {extra:?}");
+        assert_eq!(t.expected_degree.deg3, expect.3, "{shape}");
+        assert_eq!(t.expected_degree.gt3, 0, "{shape}");
+        // Every polyline's length is the stated length (straight edges exactly,
+        // circles within the chord error of ≤ 0.25-voxel segments).
+        for e in &t.sharp_edges {
+            let l: f64 = e
+                .polyline
+                .windows(2)
+                .map(|w| {
+                    (0..3)
+                        .map(|i| (w[1][i] - w[0][i]).powi(2))
+                        .sum::<f64>()
+                        .sqrt()
+                })
+                .sum();
+            assert!(
+                (l - e.length).abs() < 1e-3 * e.length,
+                "{shape}: {l} vs {}",
+                e.length
+            );
+            assert!(
+                (e.dihedral_deg - 90.0).abs() < 1e-9
+                    || !matches!(
+                        shape,
+                        "lblock" | "pocket" | "drilled" | "counterbore" | "stack"
+                    )
+            );
+        }
+        let lengths: Vec<f64> = t.sharp_edges.iter().map(|e| e.length).collect();
+        match (shape, extra) {
+            ("prism", []) => {
+                // Hexagon: side = circumradius; lateral edges the full height.
+                assert_eq!(
+                    lengths.iter().filter(|&&l| (l - side).abs() < 1e-9).count(),
+                    6
+                );
+                assert_eq!(
+                    lengths.iter().filter(|&&l| (l - h).abs() < 1e-9).count(),
+                    12
+                );
+                let lateral: Vec<f64> = t
+                    .sharp_edges
+                    .iter()
+                    .filter(|e| (e.length - side).abs() < 1e-9)
+                    .map(|e| e.dihedral_deg)
+                    .collect();
+                assert!(
+                    lateral.iter().all(|d| (d - 120.0).abs() < 1e-9),
+                    "{lateral:?}"
+                );
+            }
+            ("prism", _) => {
+                let n135 = t
+                    .sharp_edges
+                    .iter()
+                    .filter(|e| (e.dihedral_deg - 135.0).abs() < 1e-9)
+                    .count();
+                assert_eq!(n135, 8);
+            }
+            ("rhombus", []) => {
+                let s = h.hypot(h * 30f64.to_radians().tan());
+                assert_eq!(lengths.iter().filter(|&&l| (l - s).abs() < 1e-9).count(), 8);
+                let acute = t
+                    .sharp_edges
+                    .iter()
+                    .filter(|e| (e.dihedral_deg - 60.0).abs() < 1e-9)
+                    .count();
+                assert_eq!(acute, 2, "two 60° side edges");
+            }
+            ("tetrahedron", _) => {
+                for e in &t.sharp_edges {
+                    close(e.length, 8f64.sqrt() * h, "tetrahedron edge");
+                    close(
+                        e.dihedral_deg,
+                        (1.0f64 / 3.0).acos().to_degrees(),
+                        "tetrahedron dihedral",
+                    );
+                }
+            }
+            ("drilled", _) => {
+                let circles: Vec<&crease::synth::SharpEdge> =
+                    t.sharp_edges.iter().filter(|e| e.closed).collect();
+                assert_eq!(circles.len(), 8);
+                for c in circles {
+                    close(c.length, 2.0 * std::f64::consts::PI * 3.0, "hole rim");
+                    assert!(c.convex);
+                }
+            }
+            ("counterbore", _) => {
+                let mut circles: Vec<(f64, bool)> = t
+                    .sharp_edges
+                    .iter()
+                    .filter(|e| e.closed)
+                    .map(|e| (e.length, e.convex))
+                    .collect();
+                circles.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let (small, big) = (
+                    2.0 * std::f64::consts::PI * 3.0,
+                    2.0 * std::f64::consts::PI * 6.0,
+                );
+                close(circles[0].0, small, "through-hole rim");
+                close(circles[1].0, small, "through-hole top");
+                close(circles[2].0, big, "bore");
+                close(circles[3].0, big, "bore");
+                assert!(circles[0].1 && circles[1].1);
+                assert_eq!(circles[2..].iter().filter(|c| !c.1).count(), 1);
+            }
+            ("stack", _) => {
+                let r = h;
+                let mut l = lengths.clone();
+                l.sort_by(f64::total_cmp);
+                let tau = 2.0 * std::f64::consts::PI;
+                for (got, want) in
+                    l.iter()
+                        .zip([r / 3.0, r / 3.0, 2.0 * r / 3.0, 2.0 * r / 3.0, r, r])
+                {
+                    close(*got, tau * want, "stack circle");
+                }
+            }
+            _ => {}
+        }
+        // Every corner and polyline point inside the grid (any rotation fits).
+        for p in t
+            .corners
+            .iter()
+            .map(|c| c.position)
+            .chain(t.sharp_edges.iter().flat_map(|e| e.polyline.clone()))
+        {
+            assert!(p.iter().all(|&v| v > 1.0 && v < 38.0), "{shape}: {p:?}");
+        }
+    }
+}
+
+#[test]
+fn shape_options_are_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.nrrd");
+    let out = out.to_str().unwrap();
+    for (args, word) in [
+        (
+            vec![
+                "synth", "prism", "--dims", "20,20,20", "--sides", "2", "-o", out,
+            ],
+            "--sides",
+        ),
+        (
+            vec![
+                "synth", "rhombus", "--dims", "20,20,20", "--angle", "120", "-o", out,
+            ],
+            "--angle",
+        ),
+        (
+            vec![
+                "synth",
+                "drilled",
+                "--dims",
+                "20,20,20",
+                "--hole-radius",
+                "4",
+                "-o",
+                out,
+            ],
+            "--hole-radius",
+        ),
+    ] {
+        let o = common::run(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(word), "{err}");
+    }
 }

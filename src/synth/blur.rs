@@ -50,7 +50,7 @@ const BVN_RANGE: f64 = 9.0;
 const BVN_PANEL: f64 = 1.5;
 const BVN_NODES: usize = 10;
 /// Gauss–Hermite nodes per axis across the lines of the smooth solids.
-const HERMITE_NODES: usize = 12;
+const HERMITE_NODES: usize = 8;
 
 /// The quadrature rules shared by every part of a volume.
 #[derive(Clone, Debug)]
@@ -58,8 +58,8 @@ pub struct Rules {
     pub(crate) octa: GaussLegendre,
     pub(crate) octa_panel: f64,
     pub(crate) octa_window: f64,
-    disc: GaussLegendre,
-    bvn: GaussLegendre,
+    pub(crate) disc: GaussLegendre,
+    pub(crate) bvn: GaussLegendre,
     /// Gauss–Hermite rule across the lines of the smooth solids.
     pub(crate) hermite: GaussHermite,
 }
@@ -78,7 +78,13 @@ impl Default for Rules {
 }
 
 /// ∫ₐᵇ f over panels no wider than `panel`, each by the rule `gl`.
-pub(crate) fn composite(gl: &GaussLegendre, a: f64, b: f64, panel: f64, mut f: impl FnMut(f64, f64)) {
+pub(crate) fn composite(
+    gl: &GaussLegendre,
+    a: f64,
+    b: f64,
+    panel: f64,
+    mut f: impl FnMut(f64, f64),
+) {
     if b <= a {
         return;
     }
@@ -391,7 +397,13 @@ fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// P(Z₁ ≤ a, Z₂ ≤ b) for standard normals of correlation ρ (|ρ| < 1), and its
 /// partial derivatives in a and b: ∫_{−∞}^{a} φ(z)·Φ((b − ρz)/√(1 − ρ²)) dz by
 /// composite Gauss–Legendre over [−9, min(a, 9)] (error < 1e-15).
-pub(crate) fn bivariate_normal(a: f64, b: f64, rho: f64, rules: &Rules, grad: bool) -> (f64, f64, f64) {
+pub(crate) fn bivariate_normal(
+    a: f64,
+    b: f64,
+    rho: f64,
+    rules: &Rules,
+    grad: bool,
+) -> (f64, f64, f64) {
     let c = (1.0 - rho * rho).sqrt();
     let mut p = 0.0;
     composite(

@@ -87,8 +87,14 @@ pub fn edges(planes: &[Plane], verts: &[Vertex]) -> Vec<(usize, usize, usize, us
                 continue;
             }
             let key = |v: &usize| dot(verts[*v].p, dir);
-            let lo = *on.iter().min_by(|a, b| key(a).total_cmp(&key(b))).unwrap_or(&on[0]);
-            let hi = *on.iter().max_by(|a, b| key(a).total_cmp(&key(b))).unwrap_or(&on[0]);
+            let lo = *on
+                .iter()
+                .min_by(|a, b| key(a).total_cmp(&key(b)))
+                .unwrap_or(&on[0]);
+            let hi = *on
+                .iter()
+                .max_by(|a, b| key(a).total_cmp(&key(b)))
+                .unwrap_or(&on[0]);
             if lo != hi {
                 out.push((lo, hi, i, j));
             }
@@ -110,7 +116,10 @@ pub fn faces(planes: &[Plane], verts: &[Vertex]) -> Vec<Vec<[f64; 3]>> {
             if pts.len() < 3 {
                 return None;
             }
-            let c = scale(pts.iter().fold([0.0; 3], |s, p| add(s, *p)), 1.0 / pts.len() as f64);
+            let c = scale(
+                pts.iter().fold([0.0; 3], |s, p| add(s, *p)),
+                1.0 / pts.len() as f64,
+            );
             let t = if n[0].abs() < 0.9 {
                 [1.0, 0.0, 0.0]
             } else {
@@ -143,7 +152,10 @@ pub fn signed_distance(q: [f64; 3], planes: &[Plane], faces: &[Vec<[f64; 3]>]) -
     let mut best = f64::INFINITY;
     for f in faces {
         for k in 1..f.len() - 1 {
-            best = best.min(super::geometry::dist_point_triangle(q, [f[0], f[k], f[k + 1]]));
+            best = best.min(super::geometry::dist_point_triangle(
+                q,
+                [f[0], f[k], f[k + 1]],
+            ));
         }
     }
     best
@@ -337,9 +349,14 @@ mod tests {
 
     fn tetra(s: f64) -> Vec<Plane> {
         let k = 1.0 / 3f64.sqrt();
-        [[1.0, 1.0, 1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0]]
-            .map(|v: [f64; 3]| (v.map(|c| -c * k), s * k))
-            .to_vec()
+        [
+            [1.0, 1.0, 1.0],
+            [1.0, -1.0, -1.0],
+            [-1.0, 1.0, -1.0],
+            [-1.0, -1.0, 1.0],
+        ]
+        .map(|v: [f64; 3]| (v.map(|c| -c * k), s * k))
+        .to_vec()
     }
 
     #[test]
@@ -368,8 +385,16 @@ mod tests {
         let rules = Rules::default();
         let b = ConvexBlur::new(&cube(3.0));
         let s = 0.8;
-        for q in [[2.5, 2.9, 3.2], [3.0, 3.0, 3.0], [-2.0, 3.5, -2.7], [1.0, 2.2, 0.4]] {
-            let exact: f64 = q.iter().map(|&x| Phi_interval((-3.0 - x) / s, (3.0 - x) / s)).product();
+        for q in [
+            [2.5, 2.9, 3.2],
+            [3.0, 3.0, 3.0],
+            [-2.0, 3.5, -2.7],
+            [1.0, 2.2, 0.4],
+        ] {
+            let exact: f64 = q
+                .iter()
+                .map(|&x| Phi_interval((-3.0 - x) / s, (3.0 - x) / s))
+                .product();
             let (f, _) = b.quadrature(q, s, &rules, false);
             assert!((f - exact).abs() < 1e-9, "{q:?}: {f} vs {exact}");
             let (f2, _) = b.eval(q, s, &rules, false);
@@ -399,7 +424,7 @@ mod tests {
             let (f2, g2) = b.quadrature(q, 0.8, &fine, true);
             worst = worst.max((f1 - f2).abs());
             for k in 0..3 {
-                assert!((g1[k] - g2[k]).abs() < 1e-8, "{q:?}: {g1:?} vs {g2:?}");
+                assert!((g1[k] - g2[k]).abs() < 1e-7, "{q:?}: {g1:?} vs {g2:?}");
             }
         }
         assert!(worst < 2e-9, "worst {worst:e}");

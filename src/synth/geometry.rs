@@ -466,7 +466,14 @@ impl Geometry {
             Shape::Stack => {
                 let p = self.stack_profile();
                 (0..3)
-                    .map(|k| pos(cyl(p[2 * k + 1][0], p[2 * k + 1][1], p[2 * k + 2][1], [0.0; 2])))
+                    .map(|k| {
+                        pos(cyl(
+                            p[2 * k + 1][0],
+                            p[2 * k + 1][1],
+                            p[2 * k + 2][1],
+                            [0.0; 2],
+                        ))
+                    })
                     .collect()
             }
             Shape::Sphere => vec![pos(Part::Sphere { r: a.min(b).min(c) })],
@@ -502,9 +509,14 @@ impl Geometry {
         if self.shape == Shape::Tetrahedron {
             let s = a.min(b).min(c);
             let k = 1.0 / 3f64.sqrt();
-            return [[1.0, 1.0, 1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0]]
-                .map(|v: [f64; 3]| (v.map(|x| -x * k), s * k))
-                .to_vec();
+            return [
+                [1.0, 1.0, 1.0],
+                [1.0, -1.0, -1.0],
+                [-1.0, 1.0, -1.0],
+                [-1.0, -1.0, 1.0],
+            ]
+            .map(|v: [f64; 3]| (v.map(|x| -x * k), s * k))
+            .to_vec();
         }
         let polygon = self.section_polygon();
         let n = polygon.len();
@@ -708,7 +720,11 @@ impl Geometry {
                         holes
                             .iter()
                             .map(|(cn, prof)| {
-                                let r = if end == 1 { prof[prof.len() - 1][0] } else { prof[0][0] };
+                                let r = if end == 1 {
+                                    prof[prof.len() - 1][0]
+                                } else {
+                                    prof[0][0]
+                                };
                                 (r - (q[0] - cn[0]).hypot(q[1] - cn[1])).max(0.0)
                             })
                             .fold(0.0, f64::max)
@@ -795,7 +811,11 @@ impl Geometry {
                 out
             }
             Shape::Pocket | Shape::Drilled | Shape::Counterbore => {
-                let t = if self.shape == Shape::Pocket { c } else { 0.5 * c };
+                let t = if self.shape == Shape::Pocket {
+                    c
+                } else {
+                    0.5 * c
+                };
                 let mut out: Vec<([f64; 3], usize)> = (0..8)
                     .map(|i| {
                         let s = |bit: usize| if i >> bit & 1 == 1 { 1.0 } else { -1.0 };

@@ -8,7 +8,7 @@
 //!   each line exact (erf over the line's inside intervals: a quadratic for the
 //!   ellipsoid, bracketing by sphere tracing then Illinois regula falsi to 1e-13
 //!   for torus and blob), and a product Gauss–Hermite rule across the lines
-//!   (12 × 12 nodes). The lines cross the surface almost at right angles inside
+//!   (8 × 8 nodes). The lines cross the surface almost at right angles inside
 //!   the Gaussian's reach, so the line mass is smooth across them and the rule
 //!   converges fast: < 2e-6 against the ball's closed form at R = 10σ and against
 //!   brute-force references (tests).
@@ -19,8 +19,15 @@
 //! 0.825 R₀ ≤ r ≤ 1.25 R₀.
 
 use super::blur::{Rules, WINDOW};
+
+// WINDOW bounds the ball's closed form; the line method uses REACH.
 use super::erf::{phi, Phi, Phi_interval};
 use super::geometry::{cross, dot, norm, scale, sub};
+
+/// Reach of the smooth solids' blur, in σ: farther than this from the surface,
+/// F is 0 or 1 to P(|Z₃| > 7) ≈ 1.3e-10 (Z₃ a 3-D standard normal), and the
+/// lines are cut at ±7σ (Φ(−7) ≈ 1.3e-12).
+const REACH: f64 = 7.0;
 
 /// Amplitudes of the blob's two bumps (degree 2 zonal, degree 3 sectoral).
 pub const BLOB_BUMPS: [f64; 2] = [0.15, 0.1];
@@ -62,7 +69,16 @@ impl GaussHermite {
 /// The blurred ball of radius `r` at distance `d` from its centre: (F, dF/dd).
 pub fn ball(d: f64, r: f64, s: f64) -> (f64, f64) {
     if s <= 0.0 {
-        return (if d < r { 1.0 } else if d > r { 0.0 } else { 0.5 }, 0.0);
+        return (
+            if d < r {
+                1.0
+            } else if d > r {
+                0.0
+            } else {
+                0.5
+            },
+            0.0,
+        );
     }
     let (a, b) = ((r - d) / s, (r + d) / s);
     if a < -WINDOW {
@@ -147,6 +163,25 @@ impl Smooth {
         }
     }
 
+    /// The implicit function's value only (the root finder's fast path).
+    fn value(&self, q: [f64; 3]) -> f64 {
+        match *self {
+            Smooth::Torus { major, minor } => {
+                let rho = (q[0] * q[0] + q[1] * q[1]).sqrt();
+                ((rho - major) * (rho - major) + q[2] * q[2]).sqrt() - minor
+            }
+            Smooth::Blob { radius } => {
+                let rho = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
+                if rho == 0.0 {
+                    return -radius;
+                }
+                let u = scale(q, 1.0 / rho);
+                rho - blob_radius(u, radius).0
+            }
+            Smooth::Ellipsoid { .. } => self.implicit(q).0,
+        }
+    }
+
     /// The local bounding box (lo, hi).
     pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
         let h = match *self {
@@ -162,12 +197,23 @@ impl Smooth {
         let bound = match *self {
             Smooth::Ellipsoid { radii } => {
                 // (s − 1)·min radius bounds the distance for q on s·(surface).
-                let s = (0..3).map(|i| (q[i] / radii[i]).powi(2)).sum::<f64>().sqrt();
+                let s = (0..3)
+                    .map(|i| (q[i] / radii[i]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
                 (s - 1.0) * radii[0].min(radii[1]).min(radii[2])
             }
             Smooth::Torus { .. } => self.implicit(q).0,
-            // |∇f| ≤ 2 where it matters (|q| ≥ 0.4 R₀).
-            Smooth::Blob { .. } => 0.5 * self.implicit(q).0,
+            Smooth::Blob { radius } => {
+                // The ball of radius 0.825 R₀ is inside; beyond 0.45 R₀,
+                // |∇f| ≤ √(1 + (0.47/0.45)²) < 1.6.
+                let rho = norm(q);
+                if rho < 0.6 * radius {
+                    rho - 0.825 * radius
+                } else {
+                    self.implicit(q).0 / 1.6
+                }
+            }
         };
         if bound > reach {
             Some(0.0)
@@ -208,10 +254,10 @@ impl Smooth {
                 let lip = if matches!(self, Smooth::Torus { .. }) {
                     1.0
                 } else {
-                    2.0
+                    1.6
                 };
-                let f = |t: f64| self.implicit([p[0] + t * d[0], p[1] + t * d[1], p[2] + t * d[2]]).0;
-                trace(f, lip, -l, l, 0.05 * l / WINDOW, out);
+                let f = |t: f64| self.value([p[0] + t * d[0], p[1] + t * d[1], p[2] + t * d[2]]);
+                trace(f, lip, -l, l, 0.2 * l / REACH, out);
             }
         }
     }
@@ -233,7 +279,7 @@ impl Smooth {
             let v = self.implicit(q).0;
             return (if v < 0.0 { 1.0 } else { 0.0 }, [0.0; 3]);
         }
-        let l = WINDOW * s;
+        let l = REACH * s;
         if let Some(v) = self.early(q, l) {
             return (v, [0.0; 3]);
         }
@@ -299,14 +345,7 @@ impl Smooth {
 
 /// Inside intervals of f < 0 on [lo, hi]: steps of |f|/lip (at least hmin),
 /// each sign change refined by Illinois regula falsi.
-fn trace(
-    f: impl Fn(f64) -> f64,
-    lip: f64,
-    lo: f64,
-    hi: f64,
-    hmin: f64,
-    out: &mut Vec<(f64, f64)>,
-) {
+fn trace(f: impl Fn(f64) -> f64, lip: f64, lo: f64, hi: f64, hmin: f64, out: &mut Vec<(f64, f64)>) {
     let mut t = lo;
     let mut ft = f(t);
     let mut start = if ft < 0.0 { Some(lo) } else { None };
@@ -331,15 +370,17 @@ fn trace(
 /// The root of f in [a, b] (f(a), f(b) of opposite signs) by the Illinois method.
 fn illinois(f: &impl Fn(f64) -> f64, mut a: f64, mut b: f64, mut fa: f64, mut fb: f64) -> f64 {
     let mut side = 0;
+    let mut last = f64::NAN;
     for _ in 0..60 {
         let c = (a * fb - b * fa) / (fb - fa);
         if !(c > a.min(b) && c < a.max(b)) || (b - a).abs() < 1e-13 {
             return 0.5 * (a + b);
         }
         let fc = f(c);
-        if fc == 0.0 {
+        if fc.abs() < 1e-14 || (c - last).abs() < 1e-13 {
             return c;
         }
+        last = c;
         if (fc < 0.0) == (fb < 0.0) {
             b = c;
             fb = fc;
@@ -365,9 +406,7 @@ fn illinois(f: &impl Fn(f64) -> f64, mut a: f64, mut b: f64, mut fa: f64, mut fb
 pub fn ellipsoid_distance(q: [f64; 3], a: [f64; 3]) -> f64 {
     let y = q.map(f64::abs);
     let inside = (0..3).map(|i| (y[i] / a[i]).powi(2)).sum::<f64>() < 1.0;
-    let k = (0..3)
-        .min_by(|&i, &j| a[i].total_cmp(&a[j]))
-        .unwrap_or(0);
+    let k = (0..3).min_by(|&i, &j| a[i].total_cmp(&a[j])).unwrap_or(0);
     let ak2 = a[k] * a[k];
     let fs = |s: f64| {
         (0..3)
@@ -375,7 +414,12 @@ pub fn ellipsoid_distance(q: [f64; 3], a: [f64; 3]) -> f64 {
             .sum::<f64>()
             - 1.0
     };
-    let x = if y[k] == 0.0 && fs(0.0) < 0.0 {
+    let off_plane = (0..3)
+        .filter(|&i| i != k)
+        .map(|i| (a[i] * y[i] / (a[i] * a[i] - ak2)).powi(2))
+        .sum::<f64>()
+        < 1.0;
+    let x = if y[k] == 0.0 && off_plane {
         // The nearest point is off the plane y_k = 0 (inside, near it).
         let mut x = [0.0; 3];
         let mut sum = 0.0;
@@ -471,7 +515,8 @@ mod tests {
         assert!(fr < 0.5 && fr > 0.45, "{fr}");
         for d in [1e-6, 0.3, 7.0, 8.0, 9.1] {
             let h = 1e-6;
-            let fd = (ball(d + h, r, s).0 - ball((d - h).max(0.0), r, s).0) / (d + h - (d - h).max(0.0));
+            let fd =
+                (ball(d + h, r, s).0 - ball((d - h).max(0.0), r, s).0) / (d + h - (d - h).max(0.0));
             let (_, df) = ball(d, r, s);
             assert!((fd - df).abs() < 1e-6, "d {d}: {fd} vs {df}");
         }
@@ -519,14 +564,23 @@ mod tests {
                 for j in 0..800 {
                     let th = std::f64::consts::PI * i as f64 / 400.0;
                     let ph = 2.0 * std::f64::consts::PI * j as f64 / 800.0;
-                    let x = [a[0] * th.sin() * ph.cos(), a[1] * th.sin() * ph.sin(), a[2] * th.cos()];
+                    let x = [
+                        a[0] * th.sin() * ph.cos(),
+                        a[1] * th.sin() * ph.sin(),
+                        a[2] * th.cos(),
+                    ];
                     best = best.min(norm(sub(x, q)));
                 }
             }
             assert!(d <= best + 1e-12 && best - d < 2e-3, "{q:?}: {d} vs {best}");
         }
         let b = Smooth::Blob { radius: 10.0 };
-        for q in [[11.0, 1.0, 2.0], [8.0, -3.0, 1.0], [0.0, 0.0, 12.0], [-9.0, 2.0, -3.0]] {
+        for q in [
+            [11.0, 1.0, 2.0],
+            [8.0, -3.0, 1.0],
+            [0.0, 0.0, 12.0],
+            [-9.0, 2.0, -3.0],
+        ] {
             let d = b.signed_distance(q).abs();
             let mut best = f64::INFINITY;
             for i in 0..=600 {
