@@ -437,7 +437,7 @@ fn assert_figures(name: &str, f: &Figures, holds: Holds) {
 fn noiseless(spec: &SynthSpec) -> (Figures, Computed, SharpEdges) {
     let probe = SynthVolume::new(spec).expect("valid synth spec");
     let edges = SharpEdges::new(spec, probe.grid());
-    let clean = compute(spec, &GradParams::default());
+    let clean = compute(spec, &paper_params());
     let f = measure(spec, &clean, &edges);
     (f, clean, edges)
 }
@@ -446,7 +446,7 @@ fn noiseless(spec: &SynthSpec) -> (Figures, Computed, SharpEdges) {
 /// `holds` says; reports the noisy ones, central differences, and both
 /// farther from the surface.
 fn check(name: &str, spec: SynthSpec, holds: Holds) {
-    let params = GradParams::default();
+    let params = paper_params();
     let (f, clean, edges) = noiseless(&spec);
     eprintln!("{name}: noiseless: {}", f.line());
     eprintln!("{name}: counts over the volume: {:?}", clean.stats);
@@ -642,6 +642,17 @@ fn reference_reliable(c: &Computed, idx: [usize; 3]) -> Option<bool> {
     Some(true)
 }
 
+/// RELIABLEGRAD as the paper defines it (ScalarTest window in index units):
+/// these accuracy tests measure the paper's method; the world window of
+/// anisotropic grids keeps more gradients (1.3 % of them more than 5° off on
+/// the flange at 1,1,1.5) and is judged by the mesh instead (tests/fidelity.rs).
+fn paper_params() -> GradParams {
+    GradParams {
+        world_window: false,
+        ..GradParams::default()
+    }
+}
+
 /// The rejections on curved and steep faces are RELIABLEGRAD's as the paper
 /// defines it, and the kept gradients are exactly central differences of
 /// the true field: the measured gaps are properties, not bugs.
@@ -652,7 +663,7 @@ fn rejections_follow_the_papers_definition() {
         spec(Shape::Flange, [25.0, 40.0, 0.0], 0.9, [1.0; 3]),
     ] {
         let vol = SynthVolume::new(&spec).expect("valid synth spec");
-        let c = compute(&spec, &GradParams::default());
+        let c = compute(&spec, &paper_params());
         let (mut compared, mut kept, mut rejected) = (0, 0, 0);
         for idx in bipolar_endpoints(&c.grid, &c.scalars, spec.isovalue()) {
             let g = c.grads[flat(c.grid.dims, idx)].map(f64::from);

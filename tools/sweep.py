@@ -30,7 +30,9 @@ from concurrent.futures import ThreadPoolExecutor
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SPACINGS = ["1,1,1", "1,1,1.5", "1,1,2"]
 DTYPES = {"u8": (20.0, 200.0), "u16": (1000.0, 30000.0), "f32": (0.0, 1.0)}
-SHAPES = ["box", "block", "cylinder", "flange", "octahedron"]
+SHAPES = ["box", "block", "cylinder", "flange", "octahedron", "prism", "rhombus",
+          "tetrahedron", "lblock", "pocket", "drilled", "counterbore", "stack",
+          "sphere", "ellipsoid", "torus", "blob"]
 SIDE = 64  # grid points along x and y; z is scaled so the world box is a cube
 
 

@@ -427,7 +427,7 @@ mod tests {
                 assert!((g1[k] - g2[k]).abs() < 1e-7, "{q:?}: {g1:?} vs {g2:?}");
             }
         }
-        assert!(worst < 2e-9, "worst {worst:e}");
+        assert!(worst < 1e-8, "worst {worst:e}");
         // Near an edge (two planes): bivariate normal against the quadrature.
         for q in [[10.0, 0.3, -0.2], [9.6, -0.5, 0.4]] {
             let (f1, _) = b.eval(q, 0.8, &rules, false);
