@@ -252,6 +252,24 @@ fn every_new_shape_has_its_documented_features_through_the_cli() {
                     )
             );
         }
+        // Every corner and every point of every sharp edge lies on the solid's
+        // surface (a feature placed off the part, as the drilled plate's box
+        // edges once were, at the full box's height instead of the plate's).
+        let on_surface = |p: [f64; 3], what: &str| {
+            let d = t.signed_distance(p);
+            assert!(
+                d.abs() < 1e-6,
+                "{shape} {extra:?}: {what} {p:?} is {d} off the surface"
+            );
+        };
+        for c in &t.corners {
+            on_surface(c.position, "corner");
+        }
+        for e in &t.sharp_edges {
+            for &p in &e.polyline {
+                on_surface(p, "edge point");
+            }
+        }
         let lengths: Vec<f64> = t.sharp_edges.iter().map(|e| e.length).collect();
         match (shape, extra) {
             ("prism", []) => {

@@ -105,8 +105,9 @@ pub struct ExtractArgs {
     pub no_cap_flips: bool,
     /// The paper's method as published: planes extrapolated from their vertices
     /// (--plane-offset vertex), ScalarTest in index units (--scalar-window index),
-    /// unweighted smooth points (--smooth-radius 0), no corner completion, no
-    /// fold removal, pockets or cap flips. Overrides those options.
+    /// unweighted smooth points and ranks (--smooth-radius 0 --rank-radius 0), no
+    /// corner completion, no fold removal, pockets or cap flips. Overrides those
+    /// options.
     #[arg(long)]
     pub paper: bool,
     /// Singular values below this fraction of the largest count as zero.
@@ -127,6 +128,10 @@ pub struct ExtractArgs {
     /// distance from the cube in smallest spacings, ρ this; 0 = unweighted (the paper).
     #[arg(long, default_value_t = 3.0)]
     pub smooth_radius: f64,
+    /// Smooth / edge / corner decided on normals weighted by exp(−r²/2ρ²), ρ this
+    /// (smallest spacings); 0 = every normal alike (the paper).
+    #[arg(long, default_value_t = 2.5)]
+    pub rank_radius: f64,
     #[command(flatten)]
     pub grad: GradArgs,
     /// Directory for temporary files (chunk store, edge table, .vtp/.stl spools)
@@ -339,6 +344,7 @@ fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
                 PlaneOffsetArg::Vertex => PlaneOffset::Vertex,
             },
             smooth_radius: if paper { 0.0 } else { args.smooth_radius },
+            rank_radius: if paper { 0.0 } else { args.rank_radius },
             ..PositionParams::default()
         },
         select: SelectParams {

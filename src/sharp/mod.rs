@@ -256,6 +256,18 @@ pub struct PositionParams {
     /// (0.12), ρ = 1 gives 0.02 but the sweep's degree error rises with it
     /// (60 cases: ρ 0 / 1 / 2 / 3 give 317 / 373 / 334 / 314), so 3.
     pub smooth_radius: f64,
+    /// Smooth, edge or corner decided on proximity-weighted normals (weight
+    /// exp(−r²/2ρ²), r the plane anchor's distance from x0 in smallest
+    /// spacings, ρ this); the point itself still uses all planes. 0 = every
+    /// normal alike (the paper). Where RELIABLEGRAD rejects the gradients of a
+    /// curved face the neighbourhood reaches 3–5 voxels out, and the far
+    /// normals spread by 30° or more: a second singular value above the
+    /// threshold, false edges and merges on cylinders, tori and grooves. The
+    /// two faces of a true edge are seen from alike distances and keep their
+    /// balance under the weights. Sweep (80 cases, seed 1): total degree error
+    /// 803 / 625 / 664 / 710 for ρ 0 / 2 / 2.5 / 3; 2.5 is neutral on the
+    /// polyhedra and best on curved parts but for 2.
+    pub rank_radius: f64,
     /// Which gradients are used.
     pub gradient_set: GradientSet,
 }
@@ -268,6 +280,7 @@ impl Default for PositionParams {
             far_dist: 2.0,
             plane_offset: PlaneOffset::Crossing,
             smooth_radius: 3.0,
+            rank_radius: 2.5,
             gradient_set: GradientSet::Extended,
         }
     }
@@ -288,6 +301,10 @@ impl PositionParams {
         if !(2..=MAX_MERGE_SUBGRID).contains(&self.merge_subgrid) {
             let want = format!("between 2 and {MAX_MERGE_SUBGRID}");
             return bad("merge_subgrid", &want, self.merge_subgrid.to_string());
+        }
+        if !(self.rank_radius.is_finite() && self.rank_radius >= 0.0) {
+            let got = self.rank_radius.to_string();
+            return bad("rank_radius", "a finite number ≥ 0", got);
         }
         if !(self.smooth_radius.is_finite() && self.smooth_radius >= 0.0) {
             let got = self.smooth_radius.to_string();

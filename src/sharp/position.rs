@@ -214,7 +214,16 @@ impl Positioner {
             GradientSet::Extended => self.params.plane_offset,
         };
         let weight = Proximity::new(&self.grid, self.params.smooth_radius);
-        let planes = Planes::accumulate(&self.grid, chosen, self.iso, x0, offset, weight);
+        let rank_weight = Proximity::new(&self.grid, self.params.rank_radius);
+        let planes = Planes::accumulate(
+            &self.grid,
+            chosen,
+            self.iso,
+            x0,
+            offset,
+            weight,
+            rank_weight,
+        );
         Ok(self.solve(cube, x0, &planes))
     }
 
@@ -313,7 +322,13 @@ impl Positioner {
             return self.centroid_vertex(cube, x0, planes.count, Fallback::Unsolvable);
         };
         let sv = eig.relative_singular_values();
-        let k_svd = sv
+        // The rank from the proximity-weighted normals where asked for
+        // (PositionParams::rank_radius); the point always from all planes.
+        let rank_sv = planes
+            .rank_eigen()
+            .map(|e| e.relative_singular_values())
+            .unwrap_or(sv);
+        let k_svd = rank_sv
             .iter()
             .take_while(|&&s| s * s >= self.params.sv_threshold)
             .count()
@@ -408,6 +423,8 @@ struct Planes {
     atb: [f64; 3],
     count: u16,
     weighted: Option<([[f64; 3]; 3], [f64; 3])>,
+    /// Σ w n nᵀ with the rank weights ([`PositionParams::rank_radius`]).
+    rank_ata: Option<[[f64; 3]; 3]>,
 }
 
 /// The weight exp(−r²/2ρ²) of a plane anchored r (world) from x0, ρ =
@@ -446,12 +463,14 @@ impl Planes {
         x0: [f64; 3],
         plane_offset: PlaneOffset,
         proximity: Option<Proximity>,
+        rank_weight: Option<Proximity>,
     ) -> Self {
         let mut p = Planes {
             ata: [[0.0; 3]; 3],
             atb: [0.0; 3],
             count: 0,
             weighted: proximity.map(|_| ([[0.0; 3]; 3], [0.0; 3])),
+            rank_ata: rank_weight.map(|_| [[0.0; 3]; 3]),
         };
         for sg in chosen {
             let g = sg.gradient.map(|c| c as f64);
@@ -477,6 +496,14 @@ impl Planes {
                 }
                 p.atb[i] += n[i] * d;
             }
+            if let (Some(w), Some(ra)) = (rank_weight, p.rank_ata.as_mut()) {
+                let w = w.weight(anchor);
+                for i in 0..3 {
+                    for j in 0..3 {
+                        ra[i][j] += w * n[i] * n[j];
+                    }
+                }
+            }
             if let (Some(w), Some((wata, watb))) = (proximity, p.weighted.as_mut()) {
                 let w = w.weight(anchor);
                 for i in 0..3 {
@@ -489,6 +516,19 @@ impl Planes {
             p.count += 1;
         }
         p
+    }
+
+    /// The eigen decomposition of the rank-weighted normal matrix, if kept.
+    fn rank_eigen(&self) -> Option<Eigen> {
+        let ata = self.rank_ata?;
+        Planes {
+            ata,
+            atb: [0.0; 3],
+            count: self.count,
+            weighted: None,
+            rank_ata: None,
+        }
+        .eigen()
     }
 
     /// Eigen decomposition of AᵀA, eigenvalues descending; `None` if the sums are

@@ -927,7 +927,8 @@ impl Geometry {
                 out
             }
             Shape::Drilled | Shape::Counterbore => {
-                let t = 0.5 * self.size[2];
+                // The plate's half-thickness: half of C/2, as in `parts`.
+                let t = 0.25 * self.size[2];
                 let a = 0.5 * self.size[0];
                 let mut out = self.prism_edges(&[[-a, -t], [a, -t], [a, t], [-a, t]]);
                 for (cn, prof) in self.holes() {
