@@ -642,4 +642,32 @@ fn the_demo_writes_its_preview() {
     let pic = Picture::read(&dir.path().join("preview.png"));
     assert_eq!((pic.width, pic.height), (1024, 768));
     assert!(pic.red() > 1000, "{}", pic.red());
+    // The demo's figures, not just its picture. The mesh it wrote is closed and
+    // manifold, read back by `crease info`.
+    let info = run(&["info", s(&dir.path().join("block.ply")), "--json"]);
+    assert!(info.status.success());
+    let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert_eq!(info["boundary_edges"], 0, "{info}");
+    assert_eq!(info["non_manifold_edges"], 0, "{info}");
+    assert_eq!(info["inconsistent_edges"], 0, "{info}");
+    assert_eq!(
+        (&info["closed"], &info["manifold"]),
+        (&true.into(), &true.into())
+    );
+    // The truth comparison in its report. Measured (seed 7, any thread count):
+    // 16 of 16 corners matched, 100 % of the true edge length covered,
+    // spurious share 0.0137, surface distance mean 0.0108 voxel.
+    let report = std::fs::read_to_string(dir.path().join("block-report.json")).unwrap();
+    let report: serde_json::Value = serde_json::from_str(&report).unwrap();
+    assert_eq!(report["mesh"]["triangles"], info["triangles"]);
+    assert_eq!(report["sharp_graph"]["mesh_edges"]["non_manifold_edges"], 0);
+    let t = &report["sharp_graph"]["truth"];
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or_else(|| panic!("not a number: {t}"));
+    assert_eq!(t["truth_kind"], "synth");
+    assert_eq!(t["expected_degree"]["3"], 16, "{t}");
+    assert!(f(&t["corners_matched"]) >= 15.0, "corners matched: {t}");
+    assert!(f(&t["edge_length_share"]) >= 0.99, "covered share: {t}");
+    assert!(f(&t["spurious_edge_share"]) <= 0.02, "spurious share: {t}");
+    let mean = f(&t["surface"]["distance_mean_voxels"]);
+    assert!(mean <= 0.02, "surface distance mean {mean} voxel: {t}");
 }
