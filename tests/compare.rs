@@ -62,14 +62,43 @@ fn compare_reports_the_five_reconstructions() {
     );
     for r in rows {
         assert!(r["triangles"].as_u64().unwrap() > 1000);
-        assert!(r["degree_error"].is_u64());
     }
+    let f = |r: &serde_json::Value, k: &str| {
+        r["truth"][k].as_f64().unwrap_or_else(|| panic!("{k}: {r}"))
+    };
     // On an axis-aligned box, RELIABLEGRAD + MERGESHARP reconstructs the 8 corners
-    // and 12 edges exactly; marching cubes rounds every edge off.
+    // and 12 edges exactly (measured: degree 2: 100, 3: 8, every corner matched,
+    // all of the true length covered, nothing spurious).
     let rm = &rows[3];
-    assert_eq!(rm["degree"]["3"], 8);
-    assert_eq!(rm["degree_error"], 0);
-    assert!(rows[4]["degree_error"].as_u64().unwrap() > 0);
+    assert_eq!(rm["degree"]["3"], 8, "{rm}");
+    assert_eq!(
+        (&rm["degree"]["1"], &rm["degree"]["gt3"]),
+        (&0.into(), &0.into())
+    );
+    assert_eq!(rm["degree_error"], 0, "{rm}");
+    assert_eq!(rm["truth"]["corners_matched"], 8, "{rm}");
+    assert!(f(rm, "edge_length_share") >= 0.99, "{rm}");
+    assert!(f(rm, "spurious_edge_length") < 1.0, "{rm}");
+    // Without MERGESHARP nothing is labelled sharp (DC with either gradient,
+    // marching cubes rounds every edge off): no degree-3 vertex for 8 corners.
+    for r in [&rows[0], &rows[1], &rows[4]] {
+        assert_eq!(r["degree_error"], 8, "{r}");
+        assert_eq!(r["truth"]["corners_matched"], 0, "{r}");
+    }
+    // Central differences + MERGESHARP gets the degree count right (error 0)
+    // yet puts its sharp edges off the true ones: measured 0 corners matched and
+    // 230 of its 230 length units spurious, against reliable's 0.
+    let cm = &rows[2];
+    assert_eq!(cm["degree_error"], 0, "{cm}");
+    assert!(cm["truth"]["corners_matched"].as_u64().unwrap() < 8, "{cm}");
+    assert!(
+        f(cm, "spurious_edge_length") > f(rm, "spurious_edge_length") + 100.0,
+        "central {cm} vs reliable {rm}"
+    );
+    assert!(
+        f(cm, "edge_length_share") < f(rm, "edge_length_share"),
+        "{cm}"
+    );
     let text = run(&[
         "compare",
         vol.to_str().unwrap(),

@@ -304,8 +304,13 @@ fn extract_report_has_the_new_scores_beside_the_paper_figure() {
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     let s = &r["sharp_graph"];
     assert_eq!(s["degree_error"], 0, "{s}");
-    assert!(s["cut_triangles"]["degree"]["3"].is_u64(), "{s}");
-    assert!(s["cut_triangles"]["degree_error"].is_u64(), "{s}");
+    // The axis-aligned box's graph has no sharp 3-cycle: cutting them changes
+    // nothing (measured: 112 edges, degree 2: 100, 3: 8 either way).
+    let cut = &s["cut_triangles"];
+    assert_eq!(cut["degree"], s["degree"], "{s}");
+    assert_eq!(cut["degree"]["3"], 8, "{s}");
+    assert_eq!(cut["degree_error"], 0, "{s}");
+    assert_eq!(cut["edges"], s["edges"], "{s}");
     let t = &s["truth"];
     assert_eq!(t["corners_matched"], 8);
     assert!(f(&t["spurious_edge_share"]) < 0.01, "{t}");
