@@ -271,6 +271,113 @@ fn output_bytes_do_not_depend_on_the_thread_count() {
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
 }
 
+/// The report minus exactly the fields that may differ between runs of the
+/// same input: wall-clock timings, peak RSS (whole run and by stage), the
+/// thread count asked for, and the output path (each run writes its own file).
+/// Measured on the volumes below with 1, 2 and 3 threads: no other key differs.
+fn report_without_run_fields(path: &Path) -> serde_json::Value {
+    let mut r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let o = r.as_object_mut().unwrap();
+    for k in [
+        "timings_s",
+        "peak_rss_bytes",
+        "peak_rss_by_stage_bytes",
+        "output",
+    ] {
+        assert!(o.remove(k).is_some(), "the report has no {k}");
+    }
+    let p = o["parameters"].as_object_mut().unwrap();
+    assert!(p.remove("threads").is_some(), "no parameters.threads");
+    r
+}
+
+/// Volumes whose 160- and 120-wide slices split into 32 × threads work units per
+/// slab: a rotated noisy block (16 corners) and a noisy tilted cylinder. The
+/// mesh, the edge file and the report (bar timings, memory and the thread
+/// count) are the same bytes with 1, 2 and 3 threads.
+#[test]
+fn mesh_edges_and_report_do_not_depend_on_the_thread_count_on_large_volumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: [(&str, &[&str]); 2] = [
+        (
+            "block",
+            &[
+                "block",
+                "--dims",
+                "160,160,120",
+                "--rotate",
+                "30,40,50",
+                "--noise",
+                "300",
+            ],
+        ),
+        (
+            "cyl",
+            &[
+                "cylinder",
+                "--dims",
+                "120,120,100",
+                "--rotate",
+                "15,25,0",
+                "--noise",
+                "400",
+                "--seed",
+                "3",
+            ],
+        ),
+    ];
+    for (name, args) in cases {
+        let (vol, truth) = synth(dir.path(), name, args);
+        let truth_path = dir.path().join(format!("{name}.json"));
+        let mut first: Option<(Vec<u8>, Vec<u8>, serde_json::Value)> = None;
+        for threads in ["1", "2", "3"] {
+            let out_dir = dir.path().join(format!("{name}-t{threads}"));
+            std::fs::create_dir(&out_dir).unwrap();
+            let (mesh, edges, report) = (
+                out_dir.join("m.ply"),
+                out_dir.join("e.ply"),
+                out_dir.join("r.json"),
+            );
+            let out = extract(
+                &vol,
+                truth.isovalue,
+                &mesh,
+                &[
+                    "--threads",
+                    threads,
+                    "--edges",
+                    edges.to_str().unwrap(),
+                    "--report",
+                    report.to_str().unwrap(),
+                    "--truth",
+                    truth_path.to_str().unwrap(),
+                ],
+            );
+            assert!(
+                out.status.success(),
+                "{name} --threads {threads}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let got = (
+                std::fs::read(&mesh).unwrap(),
+                std::fs::read(&edges).unwrap(),
+                report_without_run_fields(&report),
+            );
+            assert_eq!(got.2["parameters"]["gradient"]["mode"], "reliable");
+            assert!(got.2["mesh"]["triangles"].as_u64().unwrap() > 10_000);
+            match &first {
+                None => first = Some(got),
+                Some(one) => {
+                    assert!(got.0 == one.0, "{name}: mesh bytes, 1 vs {threads} threads");
+                    assert!(got.1 == one.1, "{name}: edge file, 1 vs {threads} threads");
+                    assert_eq!(got.2, one.2, "{name}: report, 1 vs {threads} threads");
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn the_authors_cube_gradients_give_its_8_corners() {
     let Some(data) = shared_data("the_authors_cube_gradients_give_its_8_corners") else {
