@@ -43,13 +43,15 @@ fn a_gibibyte_streams_from_synth_into_info_in_bounded_memory() {
         ms.max_rss_bytes / MB,
         mi.max_rss_bytes / MB
     );
+    // Measured, max of 3 runs: synth 11.0 MB (10.9 MB with 16 threads), info
+    // 5.9 MB, against the 1074 MB that pass through the pipe.
     assert!(
-        ms.max_rss_bytes < 150 * MB,
+        ms.max_rss_bytes < 22 * MB,
         "synth peak RSS {}",
         ms.max_rss_bytes
     );
     assert!(
-        mi.max_rss_bytes < 150 * MB,
+        mi.max_rss_bytes < 12 * MB,
         "info peak RSS {}",
         mi.max_rss_bytes
     );

@@ -492,6 +492,10 @@ fn stdin_extract_rss(depth: usize) -> u64 {
             "-o",
             mesh.to_str().unwrap(),
             "--quiet",
+            // Pinned: each worker adds about 1 MB (measured 64.8 MB with 1
+            // thread, 69.9 MB with 8, 78.1 MB with 16 at depth 1024).
+            "--threads",
+            "2",
         ])
         .stdin(pipe)
         .spawn()
@@ -511,7 +515,9 @@ fn extract_memory_is_flat_in_depth_on_stdin() {
         a / 1_000_000,
         b / 1_000_000
     );
-    assert!(a < 300_000_000, "depth 1024: {a}");
+    // Measured with 2 threads, max of 3 runs: 65.7 MB at depth 1024, 66.0 MB
+    // at depth 2048 (one 512×512 u16 slice is 0.5 MB; the volume 512 MB / 1 GB).
+    assert!(a < 135_000_000, "depth 1024: {a}");
     assert!((b as f64) < 1.1 * a as f64, "depth 2048 {b} vs 1024 {a}");
 }
 

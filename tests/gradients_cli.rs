@@ -11,11 +11,13 @@ use crease::volume::{open, RawLayout, SliceWindow};
 use std::path::Path;
 use std::process::Stdio;
 
-/// Peak RSS the gradients process may reach on the 512×512×1024 stream.
-const RSS_LIMIT_BYTES: u64 = 250 * 1024 * 1024;
+/// Peak RSS the gradients process may reach on the 512×512×1024 stream (512 MB
+/// in, 3 GB of gradients out): measured 34.3 MB with 2 threads (max of 3 runs),
+/// 36.3 MB with 16 threads.
+const RSS_LIMIT_BYTES: u64 = 70_000_000;
 
 #[test]
-fn gradients_of_a_512x512x1024_stdin_stream_stay_below_250_mb() {
+fn gradients_of_a_512x512x1024_stdin_stream_stay_below_70_mb() {
     let dims = "512,512,1024";
     let mut synth = common::crease()
         .args(["synth", "box", "--dims", dims, "--blur", "0.8", "-o", "-"])
@@ -45,7 +47,7 @@ fn gradients_of_a_512x512x1024_stdin_stream_stay_below_250_mb() {
     assert_eq!(measured.code, 0, "gradients failed");
     assert!(
         measured.max_rss_bytes < RSS_LIMIT_BYTES,
-        "peak RSS {} bytes ≥ 250 MB",
+        "peak RSS {} bytes ≥ 70 MB",
         measured.max_rss_bytes
     );
 }

@@ -109,6 +109,8 @@ fn a_stdin_run_stays_below_its_memory_limit() {
         "peak RSS {} MB under a 120 MiB limit",
         me.max_rss_bytes >> 20
     );
+    // Measured, max of 3 runs: 64.4 MB (61.4 MiB), about half the limit; the
+    // limit itself is the bound this test holds the run to.
     assert!(
         me.max_rss_bytes < limit,
         "peak {} > limit {limit}",

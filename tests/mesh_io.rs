@@ -643,8 +643,9 @@ fn finalize_memory_is_bounded() {
     eprintln!("{line} peak_rss_bytes={}", m.max_rss_bytes);
     // The records alone are 4M quads × 32 B + 4M vertices × 16 B = 192 MB in
     // memory; the pass holds five slabs (~130 kB) plus fixed buffers.
+    // Measured: 9.50, 9.56, 9.63 MB peak (the test harness included).
     assert!(
-        m.max_rss_bytes < 32 << 20,
+        m.max_rss_bytes < 19 << 20,
         "peak RSS {} bytes: the mesh is being held in memory",
         m.max_rss_bytes
     );
