@@ -1,7 +1,10 @@
 //! Every input format read back value by value: volumes written by
 //! `VolumeWriter` and by hand-written headers, every dtype × byte order, the
-//! reference data in `../shared/data` (skipped with a message when absent), and
+//! reference data in `../shared/data` (absent, a failure unless
+//! CREASE_SKIP_SHARED_DATA=1), and
 //! a property test of `SliceWindow::fill_to` over the readers.
+
+mod common;
 
 use crease::volume::bytes::OpenOptions;
 use crease::volume::open::open_with;
@@ -395,17 +398,13 @@ fn signed_and_fractional_values_survive_their_dtypes() {
     }
 }
 
-/// `../shared/data` beside the crate, or `None` (with a message) when absent.
+/// `../shared/data/<sub>`: a missing data folder fails the test unless
+/// CREASE_SKIP_SHARED_DATA=1 (then `None`, said so), as everywhere else; a
+/// missing subfolder of a present data folder always fails.
 fn shared_data(sub: &str) -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data")
-        .join(sub);
-    if p.is_dir() {
-        Some(p)
-    } else {
-        println!("skipped: {} is absent", p.display());
-        None
-    }
+    let p = common::shared_data(&format!("volume_formats ({sub})"))?.join(sub);
+    assert!(p.is_dir(), "{} is absent from the shared data", p.display());
+    Some(p)
 }
 
 /// Decodes the last `n` samples of a file directly, as an independent reference.
