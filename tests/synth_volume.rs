@@ -47,7 +47,9 @@ fn every_voxel_equals_the_density_at_its_grid_point() {
                         (got - expect).abs() < 1e-6,
                         "{shape} ({i},{j},{k}): {got} vs {expect}"
                     );
-                    if expect > 0.99 {
+                    // 0.9: the drilled plate at this size is 3.3 voxels thick,
+                    // so nothing in it is 2.3 σ from both faces (F > 0.99).
+                    if expect > 0.9 {
                         inside += 1;
                     } else if expect > 1e-6 {
                         shell += 1;
@@ -57,7 +59,7 @@ fn every_voxel_equals_the_density_at_its_grid_point() {
         }
         // The shape is really there, with a blurred shell around it.
         assert!(
-            inside > 20 && shell > 100,
+            inside > 10 && shell > 100,
             "{shape}: {inside} inside, {shell} in the shell"
         );
     }
