@@ -141,3 +141,35 @@ fn reliable_mergesharp_finds_the_corners_of_the_demo_block_best() {
         spurious[2]
     );
 }
+
+#[test]
+fn compare_without_iso_uses_iso50() {
+    let dir = tempfile::tempdir().unwrap();
+    let vol = dir.path().join("b.nhdr");
+    let out = run(&[
+        "synth",
+        "box",
+        "--dims",
+        "20,20,20",
+        "-o",
+        vol.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = run(&["compare", vol.to_str().unwrap(), "--json"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("(ISO50"), "{stderr}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let iso = v["isovalue"].as_f64().unwrap();
+    let info = run(&["info", vol.to_str().unwrap(), "--json"]);
+    let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    let suggested = info["iso50"].as_f64().unwrap();
+    assert!(
+        (suggested - iso).abs() <= 1e-3 * suggested.abs(),
+        "{suggested} vs {iso}"
+    );
+}

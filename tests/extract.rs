@@ -519,3 +519,76 @@ fn marching_cubes_baseline_puts_vertices_on_grid_edges_and_closes() {
         assert!(integral >= 2, "vertex {p:?} is not on a grid edge");
     }
 }
+
+#[test]
+fn no_iso_on_a_file_is_iso50_and_gives_the_same_mesh_as_iso_auto() {
+    let dir = tempfile::tempdir().unwrap();
+    let (vol, _) = synth(dir.path(), "a", &["box", "--dims", "24,24,24"]);
+    let auto = dir.path().join("auto.ply");
+    let default = dir.path().join("default.ply");
+    let report = dir.path().join("default.json");
+    let out = run(&[
+        "extract",
+        &vol,
+        "--iso",
+        "auto",
+        "-o",
+        auto.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = run(&[
+        "extract",
+        &vol,
+        "-o",
+        default.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert_eq!(
+        std::fs::read(&auto).unwrap(),
+        std::fs::read(&default).unwrap()
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let iso = r["isovalue"].as_f64().unwrap();
+    let printed: f32 = stderr
+        .split("isovalue ")
+        .nth(1)
+        .and_then(|t| t.split(" (ISO50").next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("the value used is printed: {stderr}"));
+    assert_eq!(printed, iso as f32);
+    // The same number crease info suggests.
+    let info = run(&["info", &vol, "--json"]);
+    let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    let suggested = info["iso50"].as_f64().unwrap();
+    assert!(
+        (suggested - iso).abs() <= 1e-3 * suggested.abs().max(1.0),
+        "{suggested} vs {iso}"
+    );
+}
+
+#[test]
+fn no_iso_on_stdin_fails_cleanly_without_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = dir.path().join("m.ply");
+    let out = run(&[
+        "extract",
+        "-",
+        "--dims",
+        "24,24,24",
+        "--dtype",
+        "u16",
+        "-o",
+        mesh.to_str().unwrap(),
+    ]);
+    common::assert_clean_failure(&out, 2, &["stdin", "--iso VALUE"]);
+    assert!(!mesh.exists(), "no partial output");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+}

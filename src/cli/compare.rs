@@ -25,9 +25,9 @@ use std::time::Instant;
 pub struct CompareArgs {
     #[command(flatten)]
     pub input: InputArgs,
-    /// Isovalue, or `auto` for ISO50.
+    /// Isovalue, or `auto` for ISO50 [default: auto]. The value used is printed.
     #[arg(long)]
-    pub iso: String,
+    pub iso: Option<String>,
     /// Ground truth: a `crease synth --truth` .json or a mesh (.obj, .ply, .stl),
     /// for the degree error, matched corners, spurious edges and surface distance.
     #[arg(long)]
@@ -65,7 +65,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
             "crease compare reads the input five times and stdin only once: give a file".into(),
         ));
     }
-    let iso = super::extract::resolve_iso(&args.iso, &args.input)?;
+    let iso = super::extract::resolve_iso(args.iso.as_deref(), &args.input, args.progress.quiet)?;
     let grid = args.input.open()?.info().grid;
     let frame = VoxelFrame::new(grid.origin, grid.spacing).ok();
     let truth = args

@@ -61,9 +61,10 @@ pub enum PlaneOffsetArg {
 pub struct ExtractArgs {
     #[command(flatten)]
     pub input: InputArgs,
-    /// Isovalue, or `auto` for the ISO50 of `crease info` (needs a file, not stdin).
+    /// Isovalue, or `auto` for the ISO50 of `crease info` [default: auto for a file;
+    /// stdin needs a value]. The value used is printed and goes into the report.
     #[arg(long)]
-    pub iso: String,
+    pub iso: Option<String>,
     /// Output mesh: .ply (with the `sharp` vertex property), .vtp (VTK XML, `sharp` as
     /// point data), .stl (binary), .off or .obj.
     #[arg(short, long)]
@@ -316,7 +317,7 @@ fn range_text(r: &ExtractReport) -> String {
 }
 
 fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
-    let iso = resolve_iso(&args.iso, &args.input)?;
+    let iso = resolve_iso(args.iso.as_deref(), &args.input, args.progress.quiet)?;
     let (grad, paper) = (args.grad.params()?, args.paper);
     Ok(ExtractParams {
         iso,
@@ -362,32 +363,49 @@ fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
     })
 }
 
-/// The isovalue: a number, or `auto` = ISO50 from one extra pass over the file.
-pub fn resolve_iso(text: &str, input: &InputArgs) -> Result<f32> {
-    if text.eq_ignore_ascii_case("auto") {
-        if input.input == "-" {
-            return Err(Error::Usage(
-                "--iso auto needs two passes over the input (one for the histogram) and stdin can be read only once: give --iso VALUE (crease info on the file tells ISO50)".into(),
-            ));
+/// The isovalue: a number, or `auto` (the default when `text` is `None`) = ISO50
+/// from one extra pass over the file. stdin can be read only once, so there it
+/// needs a number. An ISO50 is printed on stderr unless `quiet`.
+pub fn resolve_iso(text: Option<&str>, input: &InputArgs, quiet: bool) -> Result<f32> {
+    let stdin = input.input == "-";
+    match text {
+        None if stdin => Err(Error::Usage(
+            "reading stdin needs --iso VALUE: the default (ISO50) takes an extra pass over the input for its histogram and stdin can be read only once (crease info on the file tells ISO50)".into(),
+        )),
+        Some(t) if t.eq_ignore_ascii_case("auto") && stdin => Err(Error::Usage(
+            "--iso auto needs two passes over the input (one for the histogram) and stdin can be read only once: give --iso VALUE (crease info on the file tells ISO50)".into(),
+        )),
+        None => iso50(input, "the default isovalue (ISO50)", quiet),
+        Some(t) if t.eq_ignore_ascii_case("auto") => iso50(input, "--iso auto", quiet),
+        Some(t) => {
+            let v: f32 = t
+                .parse()
+                .map_err(|_| Error::Usage(format!("--iso must be a number or auto, got {t:?}")))?;
+            if !v.is_finite() {
+                return Err(Error::Usage(format!(
+                    "--iso must be a finite number, got {t:?}"
+                )));
+            }
+            Ok(v)
         }
-        let mut src = input.open()?;
-        let stats = crease::volume::stats::scan(src.as_mut())?.summary();
-        return stats.iso50.map(|v| v as f32).ok_or_else(|| {
-            Error::input(
-                &input.input,
-                "--iso auto: the histogram has no two peaks (background and material) to put ISO50 between; give --iso VALUE",
-            )
-        });
     }
-    let v: f32 = text
-        .parse()
-        .map_err(|_| Error::Usage(format!("--iso must be a number or auto, got {text:?}")))?;
-    if !v.is_finite() {
-        return Err(Error::Usage(format!(
-            "--iso must be a finite number, got {text:?}"
-        )));
+}
+
+/// ISO50 of the input's histogram (as `crease info` prints it), printed on stderr
+/// unless `quiet`; `what` names the option in the error when there is none.
+fn iso50(input: &InputArgs, what: &str, quiet: bool) -> Result<f32> {
+    let mut src = input.open()?;
+    let stats = crease::volume::stats::scan(src.as_mut())?.summary();
+    let iso = stats.iso50.map(|v| v as f32).ok_or_else(|| {
+        Error::input(
+            &input.input,
+            format!("{what}: the histogram has no two peaks (background and material) to put ISO50 between; give --iso VALUE"),
+        )
+    })?;
+    if !quiet {
+        eprintln!("crease: isovalue {iso} (ISO50 of the histogram, as crease info prints it)");
     }
-    Ok(v)
+    Ok(iso)
 }
 
 fn write_report(

@@ -114,7 +114,7 @@ fn print_text(info: &VolumeInfo, s: &StatsSummary) {
                 m.value,
                 100.0 * m.fraction
             );
-            println!("iso50     {iso:.4}   (what --iso auto uses)");
+            println!("iso50     {iso:.4}   (what extract and compare use without --iso)");
         }
         _ => println!("iso50     none: the histogram does not have two peaks; give --iso"),
     }
