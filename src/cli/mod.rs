@@ -9,6 +9,7 @@ mod gradients;
 mod info;
 mod mesh_info;
 mod render;
+mod shell;
 mod synth;
 
 use clap::{Args, Parser, Subcommand};
@@ -45,6 +46,10 @@ pub enum Command {
     Compare(compare::CompareArgs),
     /// Draw a PLY mesh and its sharp edges (red) to a PNG, headless (no GPU, no display).
     Render(render::RenderArgs),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
+    Completions(shell::CompletionsArgs),
+    /// Print the roff man page, or write one page per subcommand with --out DIR.
+    Man(shell::ManArgs),
 }
 
 /// Runs the parsed command line.
@@ -58,6 +63,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Demo(a) => demo::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Render(a) => render::run(a),
+        Command::Completions(a) => shell::completions(a),
+        Command::Man(a) => shell::man(a),
     }
 }
 
