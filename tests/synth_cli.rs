@@ -201,11 +201,14 @@ fn close(a: f64, b: f64, what: &str) {
     );
 }
 
+/// A shape, its extra synth flags and its expected feature counts.
+type ShapeCase<'a> = (&'a str, &'a [&'a str], (usize, usize, usize, usize));
+
 #[test]
 fn every_new_shape_has_its_documented_features_through_the_cli() {
     let side = crease::synth::DEFAULT_SIZE_FRACTION * 39.0;
     let h = 0.5 * side;
-    let cases: [(&str, &[&str], (usize, usize, usize, usize)); 14] = [
+    let cases: [ShapeCase; 14] = [
         ("prism", &[], (12, 18, 0, 12)),
         ("prism", &["--sides", "8"], (16, 24, 0, 16)),
         ("rhombus", &[], (8, 12, 0, 8)),
