@@ -127,7 +127,7 @@ pub struct ExtractArgs {
     pub plane_offset: PlaneOffsetArg,
     /// Smooth vertices from planes weighted by exp(−r²/2ρ²), r the plane's
     /// distance from the cube in smallest spacings, ρ this; 0 = unweighted (the paper).
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 1.5)]
     pub smooth_radius: f64,
     /// Smooth / edge / corner decided on normals weighted by exp(−r²/2ρ²), ρ this
     /// (smallest spacings); 0 = every normal alike (the paper).

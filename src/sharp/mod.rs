@@ -252,9 +252,11 @@ pub struct PositionParams {
     /// neighbourhood reaches 3–4 voxels out, and on a curved face the tangent
     /// planes there lie off the surface by ≈ L²/2R: unweighted, the smooth
     /// vertices of a radius-16 cylinder at spacing 1,1,2 sat 0.23 voxel
-    /// outside it on average (central differences: 0.01); ρ = 3 halves that
-    /// (0.12), ρ = 1 gives 0.02 but the sweep's degree error rises with it
-    /// (60 cases: ρ 0 / 1 / 2 / 3 give 317 / 373 / 334 / 314), so 3.
+    /// outside it on average (central differences: 0.01). Sweep (80 cases of
+    /// 17 shapes, seed 1, with the rank weights): ρ = 1 / 1.5 / 2 / 3 give a
+    /// surface distance of 0.057 / 0.067 / 0.084 / 0.109 voxel, total degree
+    /// error 731 / 713 / 694 / 664, folded triangles 1112 / 1035 / 1054 / 1169:
+    /// 1.5 keeps most of the surface accuracy for 7 % more degree error than 3.
     pub smooth_radius: f64,
     /// Smooth, edge or corner decided on proximity-weighted normals (weight
     /// exp(−r²/2ρ²), r the plane anchor's distance from x0 in smallest
@@ -279,7 +281,7 @@ impl Default for PositionParams {
             merge_subgrid: 8,
             far_dist: 2.0,
             plane_offset: PlaneOffset::Crossing,
-            smooth_radius: 3.0,
+            smooth_radius: 1.5,
             rank_radius: 2.5,
             gradient_set: GradientSet::Extended,
         }
