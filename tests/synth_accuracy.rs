@@ -484,10 +484,10 @@ fn gradient_matches_central_differences_of_density() {
             for d in 0..3 {
                 assert!(
                     // The smooth controls' line rule follows q (its direction is
-                    // the normal there): at this small size (radii ≈ 4σ) that
-                    // costs up to ~1.5e-2 of |∇F| (measured on the torus; nothing but
-                    // this test uses the smooth controls' analytic gradient).
-                    (fd[d] - g[d]).abs() < if shape.is_smooth() { 3e-2 } else { 1e-4 } * mag + 1e-6,
+                    // the normal there), so their gradient is the value's own
+                    // central difference (src/synth/blur.rs): it and fd of the
+                    // density differ by the two steps' errors only.
+                    (fd[d] - g[d]).abs() < if shape.is_smooth() { 1e-3 } else { 1e-4 } * mag + 1e-6,
                     "{shape} at {p:?}: fd {fd:?} vs {g:?}"
                 );
             }

@@ -342,7 +342,21 @@ impl Blurred {
                     (f, [0.0; 3])
                 }
             }
-            Blurred::Smooth(m) => m.eval(q, s, rules, true),
+            Blurred::Smooth(m) => {
+                // The line rule follows the normal at q, so differentiating it
+                // term by term is not the derivative of the value (30 % off near
+                // a torus's hole): the gradient is the central difference of the
+                // value itself, step σ/1000 (error ~1e-6 of |∇F|).
+                let f = m.eval(q, s, rules, false).0;
+                let h = 1e-3 * s;
+                let g = [0, 1, 2].map(|d| {
+                    let (mut a, mut b) = (q, q);
+                    a[d] += h;
+                    b[d] -= h;
+                    (m.eval(a, s, rules, false).0 - m.eval(b, s, rules, false).0) / (2.0 * h)
+                });
+                (f, g)
+            }
         }
     }
 }
