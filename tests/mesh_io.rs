@@ -342,7 +342,7 @@ fn diagonal_rule_follows_the_sharp_vertices() {
 /// feature line — is flipped with the triangle (b, a, x) across a–b, so the
 /// feature runs a–s–b, and the smooth apex is written as a sharp-edge vertex.
 #[test]
-fn a_cap_along_a_sharp_edge_is_flipped_and_its_apex_becomes_sharp() {
+fn a_cap_along_a_sharp_edge_is_flipped_and_its_apex_keeps_its_class() {
     let tmp = tempfile::tempdir().unwrap();
     let mut s = ChunkStore::create(Some(tmp.path())).unwrap();
     let v = |pos: [f32; 3], class: u8| VertexRecord { pos, class };
@@ -366,9 +366,10 @@ fn a_cap_along_a_sharp_edge_is_flipped_and_its_apex_becomes_sharp() {
     assert_eq!(stats.cap_flips, 1);
     let (back, ts) = read_ply(&path).unwrap();
     assert_eq!(ts, vec![[0, 3, 2], [3, 1, 2]], "(a,x,s) and (x,b,s)");
+    // The smooth apex stays smooth: classes are MERGESHARP's, not the repair's.
     assert_eq!(
         back.iter().map(|v| v.sharp).collect::<Vec<_>>(),
-        [1, 1, 1, 0]
+        [1, 1, 0, 0]
     );
     // Not a cap when the apex is well off the line: nothing changes.
     let mut s = ChunkStore::create(Some(tmp.path())).unwrap();

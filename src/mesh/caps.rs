@@ -8,9 +8,10 @@
 //! across a–b reads about 165° and FINDSHARP breaks the feature there, leaving
 //! two vertices of degree 1 a voxel or two apart. Flipping the edge a–b of the
 //! cap and the triangle (b, a, x) across it gives (a, x, s) and (x, b, s): the
-//! feature now runs a–s–b with one face on each side, and s (if MERGESHARP had
-//! classed it smooth) is written as a sharp-edge vertex, since it lies on the
-//! feature. The paper does not discuss caps.
+//! feature now runs a–s–b with one face on each side. s keeps MERGESHARP's
+//! class: vertex classes tell the geometry, never what a count needs (so a
+//! smooth apex leaves SELECTIVEFINDSHARP's chain broken there). The paper does
+//! not discuss caps.
 //!
 //! ```text
 //!        x                        x
@@ -27,7 +28,7 @@
 //! non-manifold), and neither triangle has been flipped before. Decisions are
 //! taken in write order, so they do not depend on the thread count.
 
-use std::collections::{HashMap, HashSet, VecDeque};
+use std::collections::{HashMap, HashSet};
 
 /// A triangle with an angle at least this large (degrees) is a cap.
 pub const CAP_ANGLE_DEG: f64 = 160.0;
@@ -38,10 +39,6 @@ pub const CAP_ANGLE_DEG: f64 = 160.0;
 pub(super) struct Cap {
     pub tri: usize,
     pub apex: usize,
-    /// Global (pre-compaction) id of the apex vertex, for its class.
-    pub apex_id: u64,
-    /// The apex is already sharp (class ≥ 1).
-    pub apex_sharp: bool,
 }
 
 /// The corner of triangle `p` whose angle is at least [`CAP_ANGLE_DEG`], if
@@ -86,8 +83,6 @@ pub(super) struct Flip {
     pub partner: (usize, usize),
     pub new_cap: [u32; 3],
     pub new_partner: [u32; 3],
-    /// The apex's global id when it must be written as sharp.
-    pub mark: Option<u64>,
 }
 
 /// The sharp-edge index of the slabs in the window and the triangles already
@@ -96,8 +91,6 @@ pub(super) struct Flip {
 pub(super) struct CapFlips {
     edges: HashMap<u64, Vec<(usize, usize)>>,
     flipped: HashSet<(usize, usize)>,
-    /// Apexes to write as sharp-edge vertices (global ids), unsorted.
-    pub marks: Vec<u64>,
     /// Flips made.
     pub count: u64,
 }
@@ -177,9 +170,6 @@ impl CapFlips {
             }
             self.flipped.insert(f.cap);
             self.flipped.insert(f.partner);
-            if let Some(m) = f.mark {
-                self.marks.push(m);
-            }
             self.count += 1;
             flips.push(f);
         }
@@ -227,7 +217,6 @@ impl CapFlips {
             partner,
             new_cap: [a, x, s],
             new_partner: [x, b, s],
-            mark: (!cap.apex_sharp).then_some(cap.apex_id),
         })
     }
 }
@@ -250,13 +239,6 @@ fn existing_edges<'a>(
         }
     }
     found
-}
-
-/// Sorted, distinct marks (for the vertex sweep).
-pub(super) fn sorted_marks(mut marks: Vec<u64>) -> VecDeque<u64> {
-    marks.sort_unstable();
-    marks.dedup();
-    marks.into()
 }
 
 #[cfg(test)]

@@ -16,7 +16,7 @@
 //! Output vertex ids are compact: a vertex merged away is dropped, and a kept
 //! vertex's output id is its id minus the number of merged ids below it.
 
-use super::caps::{cap_apex, edge_key, sorted_marks, Cap, CapFlips, CapSlab};
+use super::caps::{cap_apex, edge_key, Cap, CapFlips, CapSlab};
 use super::pockets::{PocketSlab, Pockets, REMOVED};
 use super::scratch::ScratchFile;
 use super::{
@@ -228,9 +228,9 @@ pub fn finalize_on(
         vertices: n_out,
         ..FinalStats::default()
     };
-    let marks = triangulate_all(store, map, &mut tri, &mut stats, pool, repairs)?;
+    triangulate_all(store, map, &mut tri, &mut stats, pool, repairs)?;
     sink.begin(stats.vertices, stats.triangles)?;
-    write_vertices(store, map, marks, sink)?;
+    write_vertices(store, map, sink)?;
     tri.replay(stats.triangles, sink)?;
     sink.finish()?;
     Ok(stats)
@@ -404,8 +404,7 @@ impl SameVertexTriangles {
     }
 }
 
-/// Sweep 1: every slab's quads → compact triangles on the spool. Returns the
-/// cap apexes to write as sharp (sorted global ids).
+/// Sweep 1: every slab's quads → compact triangles on the spool.
 fn triangulate_all(
     store: &ChunkStore,
     map: &MergeMap,
@@ -413,7 +412,7 @@ fn triangulate_all(
     stats: &mut FinalStats,
     pool: Option<&rayon::ThreadPool>,
     repairs: RepairParams,
-) -> Result<VecDeque<u64>> {
+) -> Result<()> {
     let mut window = VertexWindow::default();
     let n = store.n_slabs();
     let mut writer = BatchWriter {
@@ -456,7 +455,7 @@ fn triangulate_all(
     }
     writer.stats.cap_flips = writer.caps.count;
     writer.stats.pockets_closed = writer.pockets.count;
-    Ok(sorted_marks(std::mem::take(&mut writer.caps.marks)))
+    Ok(())
 }
 
 /// Triangulates the batch of slabs from `z0` into `parts` (in parallel when
@@ -712,7 +711,7 @@ fn triangulate_one(
     for t in tris {
         let index = out.triangles.len();
         out.triangles.push((t.map(|i| compact[i]), touches));
-        note_sharp_edges(t, &ids, &pos, &class, &compact, index, out);
+        note_sharp_edges(t, &pos, &class, &compact, index, out);
         for &k in t.iter().filter(|&&k| target[k]) {
             out.target_corners.push((compact[k], index));
         }
@@ -724,7 +723,6 @@ fn triangulate_one(
 /// join two sharp vertices, and as a cap if it is one.
 fn note_sharp_edges(
     t: &[usize; 3],
-    ids: &[u64; 4],
     pos: &[[f32; 3]; 4],
     class: &[u8; 4],
     compact: &[u32; 4],
@@ -745,12 +743,7 @@ fn note_sharp_edges(
     }
     if let Some(apex) = cap_apex(t.map(|i| pos[i])) {
         if sharp((apex + 1) % 3) && sharp((apex + 2) % 3) {
-            out.caps.push(Cap {
-                tri: index,
-                apex,
-                apex_id: ids[t[apex]],
-                apex_sharp: sharp(apex),
-            });
+            out.caps.push(Cap { tri: index, apex });
         }
     }
 }
@@ -765,14 +758,11 @@ fn out_of_window(q: &QuadRecord, id: u64, z: usize) -> Error {
     ))
 }
 
-/// Sweep 2a: the vertices not merged away, in id order, with class overrides;
-/// `marks` (sorted ids: flipped cap apexes) are written as sharp-edge vertices.
-fn write_vertices(
-    store: &ChunkStore,
-    map: &MergeMap,
-    mut marks: VecDeque<u64>,
-    sink: &mut dyn MeshSink,
-) -> Result<()> {
+/// Sweep 2a: the vertices not merged away, in id order, with the merge map's
+/// class overrides. A flipped cap's apex keeps its MERGESHARP class: the
+/// class tells the geometry, never what a count needs (marking it sharp
+/// changed the sweep's degree error by 0.7 %).
+fn write_vertices(store: &ChunkStore, map: &MergeMap, sink: &mut dyn MeshSink) -> Result<()> {
     let mut merged = map.sources().peekable();
     let mut overrides = map.overrides().peekable();
     let mut buf = Vec::new();
@@ -781,14 +771,10 @@ fn write_vertices(
         let base = store.base(z).unwrap_or(0);
         for (i, v) in buf.iter().enumerate() {
             let id = base + i as u64;
-            let mut class = match overrides.next_if(|o| o.0 == id) {
+            let class = match overrides.next_if(|o| o.0 == id) {
                 Some((_, c)) => c,
                 None => v.class,
             };
-            if marks.front() == Some(&id) {
-                marks.pop_front();
-                class = class.max(1);
-            }
             if merged.next_if_eq(&id).is_none() {
                 sink.vertex(map.moved_to(id).unwrap_or(v.pos), class)?;
             }

@@ -26,20 +26,47 @@ pub fn run(args: &[&str]) -> Output {
 pub struct Measured {
     /// Exit code (or 128 + signal).
     pub code: i32,
-    /// Peak resident set size in bytes (`ru_maxrss`).
+    /// Peak resident set size in bytes: the child's own `VmHWM`, polled while
+    /// it runs (see [`wait_measured`]).
     pub max_rss_bytes: u64,
 }
 
-/// Waits for `child` and returns its exit code and its own peak RSS, measured by
-/// the kernel (`wait4`'s rusage covers exactly this process).
+/// The `VmHWM` (peak resident set of the current image) of process `pid`, in
+/// bytes; `None` once it has exited.
+fn vm_hwm(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Waits for `child` and returns its exit code and its own peak RSS.
+///
+/// `wait4`'s `ru_maxrss` is not the child's own: the test binary spawns it by
+/// vfork, and at exec the kernel folds the shared (parent's) memory's high-water
+/// mark into it, so a child spawned while another test of the same binary held
+/// 30 MB reported 30 MB. The child's `VmHWM` belongs to its own image only; it
+/// is polled every 2 ms until the child exits (it only grows, so the last
+/// reading is the peak up to then), falling back to `ru_maxrss` if none was
+/// read.
 pub fn wait_measured(child: &mut Child) -> Measured {
     let pid = child.id() as libc::pid_t;
     let mut status: libc::c_int = 0;
     // SAFETY: a zeroed rusage is a valid value for wait4 to fill in.
     let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    // SAFETY: `pid` is our own unreaped child; both pointers are valid for writes.
-    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
-    assert_eq!(r, pid, "wait4 failed");
+    let mut hwm: Option<u64> = None;
+    loop {
+        if let Some(h) = vm_hwm(child.id()) {
+            hwm = Some(hwm.map_or(h, |m| m.max(h)));
+        }
+        // SAFETY: `pid` is our own unreaped child; both pointers are valid for writes.
+        let r = unsafe { libc::wait4(pid, &mut status, libc::WNOHANG, &mut usage) };
+        if r == pid {
+            break;
+        }
+        assert_eq!(r, 0, "wait4 failed");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
     let code = if libc::WIFEXITED(status) {
         libc::WEXITSTATUS(status)
     } else {
@@ -47,7 +74,7 @@ pub fn wait_measured(child: &mut Child) -> Measured {
     };
     Measured {
         code,
-        max_rss_bytes: usage.ru_maxrss as u64 * 1024,
+        max_rss_bytes: hwm.unwrap_or(usage.ru_maxrss as u64 * 1024),
     }
 }
 
