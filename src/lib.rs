@@ -12,6 +12,7 @@
 pub mod cleanup;
 pub mod dmc;
 pub mod error;
+pub(crate) mod geom;
 pub mod grad;
 pub mod mesh;
 pub mod output;

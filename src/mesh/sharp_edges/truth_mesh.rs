@@ -13,6 +13,7 @@
 
 use super::truth::VoxelFrame;
 use crate::error::{Error, Result};
+pub(crate) use crate::geom::{cross, dot, norm as len, point_triangle_distance, sub};
 use crate::mesh::PlyReader;
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader, Read};
@@ -424,97 +425,6 @@ impl TruthMesh {
     pub fn normal(&self, t: usize) -> [f64; 3] {
         self.normals[t]
     }
-}
-
-pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-pub(crate) fn len(a: [f64; 3]) -> f64 {
-    dot(a, a).sqrt()
-}
-
-/// Distance from `p` to the triangle `t` (closest point after Ericson,
-/// "Real-Time Collision Detection" 5.1.5).
-pub(crate) fn point_triangle_distance(p: [f64; 3], t: [[f64; 3]; 3]) -> f64 {
-    let [a, b, c] = t;
-    let ab = sub(b, a);
-    let ac = sub(c, a);
-    let ap = sub(p, a);
-    let d1 = dot(ab, ap);
-    let d2 = dot(ac, ap);
-    if d1 <= 0.0 && d2 <= 0.0 {
-        return len(ap);
-    }
-    let bp = sub(p, b);
-    let d3 = dot(ab, bp);
-    let d4 = dot(ac, bp);
-    if d3 >= 0.0 && d4 <= d3 {
-        return len(bp);
-    }
-    let vc = d1 * d4 - d3 * d2;
-    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        let v = d1 / (d1 - d3);
-        return len(sub(p, add(a, scale(ab, v))));
-    }
-    let cp = sub(p, c);
-    let d5 = dot(ab, cp);
-    let d6 = dot(ac, cp);
-    if d6 >= 0.0 && d5 <= d6 {
-        return len(cp);
-    }
-    let vb = d5 * d2 - d1 * d6;
-    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        let w = d2 / (d2 - d6);
-        return len(sub(p, add(a, scale(ac, w))));
-    }
-    let va = d3 * d6 - d5 * d4;
-    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-        return len(sub(p, add(b, scale(sub(c, b), w))));
-    }
-    let denom = va + vb + vc;
-    if denom.abs() < f64::MIN_POSITIVE {
-        // Degenerate: the nearest of its three sides.
-        return [(a, b), (b, c), (a, c)]
-            .iter()
-            .map(|&(u, v)| segment_distance(p, u, v))
-            .fold(f64::INFINITY, f64::min);
-    }
-    let v = vb / denom;
-    let w = vc / denom;
-    len(sub(p, add(a, add(scale(ab, v), scale(ac, w)))))
-}
-
-fn segment_distance(p: [f64; 3], a: [f64; 3], b: [f64; 3]) -> f64 {
-    let ab = sub(b, a);
-    let l2 = dot(ab, ab);
-    let t = if l2 > 0.0 {
-        (dot(sub(p, a), ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    len(sub(p, add(a, scale(ab, t))))
-}
-
-fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
-    a.map(|c| c * s)
 }
 
 #[cfg(test)]
