@@ -106,13 +106,13 @@ pub struct ExtractArgs {
     pub no_cap_flips: bool,
     /// The paper's method as published: planes extrapolated from their vertices
     /// (--plane-offset vertex), ScalarTest in index units (--scalar-window index),
-    /// unweighted smooth points and ranks (--smooth-radius 0 --rank-radius 0), no
-    /// corner completion, no fold removal, pockets or cap flips. Overrides those
-    /// options.
+    /// unweighted smooth points and ranks (--smooth-radius 0 --rank-radius 0), the
+    /// singular-value threshold 0.1, no corner completion, no fold removal,
+    /// pockets or cap flips. Overrides those options.
     #[arg(long)]
     pub paper: bool,
     /// Singular values below this fraction of the largest count as zero.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.12)]
     pub sv_threshold: f64,
     /// Edge of MERGESHARP's extended neighbourhood subgrid, in vertices.
     #[arg(long, default_value_t = 8)]
@@ -131,7 +131,7 @@ pub struct ExtractArgs {
     pub smooth_radius: f64,
     /// Smooth / edge / corner decided on normals weighted by exp(−r²/2ρ²), ρ this
     /// (smallest spacings); 0 = every normal alike (the paper).
-    #[arg(long, default_value_t = 2.5)]
+    #[arg(long, default_value_t = 2.0)]
     pub rank_radius: f64,
     #[command(flatten)]
     pub grad: GradArgs,
@@ -336,7 +336,7 @@ fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
             ..grad
         },
         position: PositionParams {
-            sv_threshold: args.sv_threshold,
+            sv_threshold: if paper { 0.1 } else { args.sv_threshold },
             merge_subgrid: args.merge_subgrid,
             far_dist: args.far_dist,
             plane_offset: match args.plane_offset {

@@ -231,7 +231,8 @@ pub enum PlaneOffset {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct PositionParams {
     /// Singular values of the 3×3 normal matrix Σ n nᵀ below this fraction of
-    /// the largest are set to zero (paper Section 6: 0.1; see position.rs).
+    /// the largest are set to zero (paper Section 6: 0.1, `--paper`; 0.12 by
+    /// default, with the rank weights, see `rank_radius`; see position.rs).
     pub sv_threshold: f64,
     /// Edge of the extended neighbourhood's cubic subgrid, in vertices (8: the
     /// 8×8×8 subgrid of Section 6). See [`subgrid_offsets`] for how it is centred.
@@ -267,8 +268,10 @@ pub struct PositionParams {
     /// threshold, false edges and merges on cylinders, tori and grooves. The
     /// two faces of a true edge are seen from alike distances and keep their
     /// balance under the weights. Sweep (80 cases, seed 1): total degree error
-    /// 803 / 625 / 664 / 710 for ρ 0 / 2 / 2.5 / 3; 2.5 is neutral on the
-    /// polyhedra and best on curved parts but for 2.
+    /// 803 / 625 / 664 / 710 for ρ 0 / 2 / 2.5 / 3 at the paper's threshold
+    /// 0.1; with the weights the threshold can rise (normals of curved faces no
+    /// longer spread like an edge's): ρ 2, threshold 0.12 gives 584, 446 of 492
+    /// corners matched (437 with ρ 2.5 at 0.1) and no non-manifold edge.
     pub rank_radius: f64,
     /// Which gradients are used.
     pub gradient_set: GradientSet,
@@ -277,12 +280,12 @@ pub struct PositionParams {
 impl Default for PositionParams {
     fn default() -> Self {
         PositionParams {
-            sv_threshold: 0.1,
+            sv_threshold: 0.12,
             merge_subgrid: 8,
             far_dist: 2.0,
             plane_offset: PlaneOffset::Crossing,
             smooth_radius: 1.5,
-            rank_radius: 2.5,
+            rank_radius: 2.0,
             gradient_set: GradientSet::Extended,
         }
     }
