@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::run;
+use common::{run, run_for_report};
 use serde_json::Value;
 use std::path::Path;
 
@@ -43,13 +43,7 @@ fn case(dir: &Path, name: &str, synth: &[&str], extra: &[&str]) -> (Value, Value
         "--quiet",
     ];
     args.extend_from_slice(extra);
-    let out = run(&args);
-    assert!(
-        out.status.success(),
-        "extract: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let r = run_for_report(&args, &report);
     (r["sharp_graph"]["truth"].clone(), r["parameters"].clone())
 }
 

@@ -353,7 +353,7 @@ fn fandisk_scan_against_its_cad_mesh() {
     );
     let dir = tempfile::tempdir().unwrap();
     let (mesh, report) = (dir.path().join("f.ply"), dir.path().join("f.json"));
-    let out = run(&[
+    let args = [
         "extract",
         vol.to_str().unwrap(),
         "--iso",
@@ -365,14 +365,8 @@ fn fandisk_scan_against_its_cad_mesh() {
         "--report",
         report.to_str().unwrap(),
         "--quiet",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    ];
+    let r = common::run_for_report(&args, &report);
     let t = &r["sharp_graph"]["truth"];
     assert_eq!(t["truth_kind"], "mesh");
     // SOURCE.md: 22 corners of degree 3 and 4 degree-1 ends.

@@ -77,6 +77,20 @@ impl Default for Rules {
     }
 }
 
+impl Rules {
+    /// A much finer 2-D rule than the production one (16 nodes on panels of σ
+    /// over ±9σ): the reference the quadrature tests converge against.
+    #[cfg(test)]
+    pub(crate) fn fine_reference() -> Self {
+        Rules {
+            octa: GaussLegendre::new(16),
+            octa_panel: 1.0,
+            octa_window: 9.0,
+            ..Rules::default()
+        }
+    }
+}
+
 /// ∫ₐᵇ f over panels no wider than `panel`, each by the rule `gl`.
 pub(crate) fn composite(
     gl: &GaussLegendre,
@@ -573,12 +587,7 @@ mod tests {
         // The production rule against a much finer one (16 nodes on panels of σ
         // over ±9σ) near a corner, where the 2-D quadrature is used.
         let rules = Rules::default();
-        let fine = Rules {
-            octa: GaussLegendre::new(16),
-            octa_panel: 1.0,
-            octa_window: 9.0,
-            ..Rules::default()
-        };
+        let fine = Rules::fine_reference();
         let mut worst: f64 = 0.0;
         for i in 0..100 {
             let t = i as f64 / 100.0;

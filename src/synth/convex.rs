@@ -333,7 +333,6 @@ fn crossing_x(a: [[f64; 2]; 2], b: [[f64; 2]; 2]) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::synth::erf::GaussLegendre;
 
     fn cube(h: f64) -> Vec<Plane> {
         let mut v = Vec::new();
@@ -405,12 +404,7 @@ mod tests {
     #[test]
     fn tetrahedron_quadrature_converges_and_paths_agree() {
         let rules = Rules::default();
-        let fine = Rules {
-            octa: GaussLegendre::new(16),
-            octa_panel: 1.0,
-            octa_window: 9.0,
-            ..Rules::default()
-        };
+        let fine = Rules::fine_reference();
         let b = ConvexBlur::new(&tetra(10.0));
         let mut worst: f64 = 0.0;
         for i in 0..60 {

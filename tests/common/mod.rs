@@ -21,6 +21,20 @@ pub fn run(args: &[&str]) -> Output {
         .expect("the crease binary runs")
 }
 
+/// Runs crease with `args`, which must succeed (else the test fails with its
+/// stderr), and returns the JSON it wrote to `report` (the run's `--report`).
+pub fn run_for_report(args: &[&str], report: &std::path::Path) -> serde_json::Value {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "crease {}: {}",
+        args.first().copied().unwrap_or(""),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(report).expect("the run wrote its report");
+    serde_json::from_str(&text).expect("the report is JSON")
+}
+
 /// Exit status and peak resident memory of a finished child.
 #[derive(Debug, Clone, Copy)]
 pub struct Measured {
