@@ -107,7 +107,8 @@ pub struct ExtractArgs {
     /// The paper's method as published: planes extrapolated from their vertices
     /// (--plane-offset vertex), ScalarTest in index units (--scalar-window index),
     /// unweighted smooth points and ranks (--smooth-radius 0 --rank-radius 0), the
-    /// singular-value threshold 0.1, no corner completion, no fold removal,
+    /// singular-value threshold 0.1, smooth vertices as far out as any
+    /// (--smooth-far-dist = --far-dist), no corner completion, no fold removal,
     /// pockets or cap flips. Overrides those options.
     #[arg(long)]
     pub paper: bool,
@@ -121,6 +122,10 @@ pub struct ExtractArgs {
     /// fewer singular values, then falls back to the cube's edge-crossing centroid.
     #[arg(long, default_value_t = 2.0)]
     pub far_dist: f64,
+    /// A smooth vertex farther than this (voxels, L∞) outside its cube falls back
+    /// to the cube's edge-crossing centroid (--paper: --far-dist).
+    #[arg(long, default_value_t = 0.0)]
+    pub smooth_far_dist: f64,
     /// Where a gradient's plane passes: through its vertex's edge crossings
     /// (crossing), or the paper's extrapolation from the vertex (vertex).
     #[arg(long, value_enum, default_value = "crossing")]
@@ -339,6 +344,11 @@ fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
             sv_threshold: if paper { 0.1 } else { args.sv_threshold },
             merge_subgrid: args.merge_subgrid,
             far_dist: args.far_dist,
+            smooth_far_dist: if paper {
+                args.far_dist
+            } else {
+                args.smooth_far_dist
+            },
             plane_offset: match args.plane_offset {
                 _ if paper => PlaneOffset::Vertex,
                 PlaneOffsetArg::Crossing => PlaneOffset::Crossing,

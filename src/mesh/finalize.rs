@@ -23,6 +23,7 @@ use super::{
     too_many_vertices, ChunkStore, MergeMap, MeshSink, QuadRecord, VertexRecord, MAX_VERTICES,
 };
 use crate::error::{Error, Result};
+use crate::geom::{cross, dot};
 use std::collections::{HashMap, VecDeque};
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 
@@ -97,10 +98,17 @@ const SPLIT_13: [[usize; 3]; 2] = [[0, 1, 3], [1, 2, 3]];
 ///   0 ───── 1        ≤ 2 distinct: the quad has no area, no triangle.
 /// ```
 ///
-/// Diagonal rule for 4 distinct ids: if exactly one diagonal joins two sharp
-/// vertices (class ≥ 1), split along it, so the sharp feature becomes a mesh edge;
-/// otherwise split along the diagonal that maximises the smaller of the two
-/// triangles' minimum angles (world coordinates), 0–2 on a tie.
+/// Diagonal rule for 4 distinct ids: if exactly one diagonal gives a triangle
+/// that faces against the quad's vector area ½ (p₂ − p₀) × (p₃ − p₁) — a
+/// twisted quad, folded along that diagonal — split along the other; else if
+/// exactly one diagonal joins two sharp vertices (class ≥ 1), split along it,
+/// so the sharp feature becomes a mesh edge; otherwise split along the
+/// diagonal that maximises the smaller of the two triangles' minimum angles
+/// (world coordinates), 0–2 on a tie. (The vector area is the same for both
+/// splits, so it is the quad's own orientation. Sweep, 80 cases, seed 1:
+/// folded triangles 1035 → 894, spurious sharp length 5.9 → 5.2 %, degree
+/// error unchanged; giving the sharp diagonal precedence instead gave the
+/// same.)
 pub fn triangulate_quad(ids: [u64; 4], pos: &[[f32; 3]; 4], class: [u8; 4]) -> QuadSplit {
     let repeats = (0..4).filter(|&i| ids[i] == ids[(i + 1) % 4]).count();
     let opposite = ids[0] == ids[2] || ids[1] == ids[3];
@@ -120,6 +128,10 @@ pub fn triangulate_quad(ids: [u64; 4], pos: &[[f32; 3]; 4], class: [u8; 4]) -> Q
 
 /// The diagonal rule of [`triangulate_quad`] for a quad of 4 distinct vertices.
 fn choose_diagonal(pos: &[[f32; 3]; 4], class: [u8; 4]) -> [[usize; 3]; 2] {
+    let (folds02, folds13) = (folds_quad(&SPLIT_02, pos), folds_quad(&SPLIT_13, pos));
+    if folds02 != folds13 {
+        return if folds02 { SPLIT_13 } else { SPLIT_02 };
+    }
     let sharp02 = class[0] >= 1 && class[2] >= 1;
     let sharp13 = class[1] >= 1 && class[3] >= 1;
     if sharp02 != sharp13 {
@@ -138,16 +150,21 @@ fn choose_diagonal(pos: &[[f32; 3]; 4], class: [u8; 4]) -> [[usize; 3]; 2] {
     }
 }
 
+/// True if a triangle of `split` faces against the quad's vector area.
+fn folds_quad(split: &[[usize; 3]; 2], pos: &[[f32; 3]; 4]) -> bool {
+    let area = cross(sub(pos[2], pos[0]), sub(pos[3], pos[1]));
+    split.iter().any(|t| {
+        let normal = cross(sub(pos[t[1]], pos[t[0]]), sub(pos[t[2]], pos[t[0]]));
+        dot(normal, area) < 0.0
+    })
+}
+
 /// Smallest interior angle of triangle abc in radians (0 if degenerate).
 fn min_angle(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> f64 {
     let angle_at = |p: [f32; 3], q: [f32; 3], r: [f32; 3]| {
         let u = sub(q, p);
         let v = sub(r, p);
-        let cr = [
-            u[1] * v[2] - u[2] * v[1],
-            u[2] * v[0] - u[0] * v[2],
-            u[0] * v[1] - u[1] * v[0],
-        ];
+        let cr = cross(u, v);
         let s = dot(cr, cr).sqrt();
         if s == 0.0 {
             0.0
@@ -166,10 +183,6 @@ fn sub(a: [f32; 3], b: [f32; 3]) -> [f64; 3] {
         f64::from(a[1]) - f64::from(b[1]),
         f64::from(a[2]) - f64::from(b[2]),
     ]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// Which repairs of the merged mesh the final pass makes; each can be turned
@@ -936,6 +949,26 @@ mod tests {
         assert_eq!(
             triangulate_quad([0, 1, 2, 3], &p, [1, 1, 1, 1]),
             QuadSplit::Two(SPLIT_02)
+        );
+    }
+
+    #[test]
+    fn a_folding_diagonal_is_never_chosen() {
+        // A dart: corner 2 pushed in past diagonal 1-3, so triangle (1, 2, 3)
+        // faces against the quad. Even with 1 and 3 sharp, the split is 0-2.
+        let p = [[0., 0., 0.], [2., 0., 0.], [0.5, 0.5, 0.], [0., 2., 0.]];
+        for class in [[0; 4], [0, 1, 0, 1], [1, 1, 1, 1]] {
+            assert_eq!(
+                triangulate_quad([0, 1, 2, 3], &p, class),
+                QuadSplit::Two(SPLIT_02),
+                "{class:?}"
+            );
+        }
+        // The same dart numbered from corner 1 (the pushed corner is now 1): 1-3.
+        let q = [p[1], p[2], p[3], p[0]];
+        assert_eq!(
+            triangulate_quad([0, 1, 2, 3], &q, [1, 0, 1, 0]),
+            QuadSplit::Two(SPLIT_13)
         );
     }
 

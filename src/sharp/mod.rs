@@ -244,6 +244,19 @@ pub struct PositionParams {
     /// cube; with 1.0 a quarter of the corners of rotated boxes (spacing 1,1,1.5,
     /// σ = 0.8) were lost to the fallback.
     pub far_dist: f64,
+    /// How far (τ-space L∞, voxels) outside its cube a smooth (k = 1) point may
+    /// lie before it falls back to the cube's crossing centroid; never more than
+    /// `far_dist`. A smooth vertex has no feature to reach for: pushed out of
+    /// its cube along the dominant normal — beside an edge, on the rim of a
+    /// small hole — it lands in a neighbour's place and the quads between them
+    /// fold. 0 (inside the cube, as DMC's vertices are) by default; `--paper`
+    /// uses `far_dist`, as the paper treats every point alike. Sweep (80 cases,
+    /// seed 1): folded triangles 894 → 368, total degree error 584 → 548,
+    /// corners matched 446 → 451 of 492, mean surface distance 0.066 → 0.053
+    /// voxel (limits −0.1 / 0 / 0.1 / 0.5 / 1: folds 385 / 368 / 364 / 441 /
+    /// 545, degree error 535 / 548 / 549 / 557 / 571; clamping to the cube
+    /// instead of falling back: 374 folds, 557).
+    pub smooth_far_dist: f64,
     /// Where each gradient's plane passes.
     pub plane_offset: PlaneOffset,
     /// Smooth (k = 1) points from proximity-weighted planes: each plane counts
@@ -283,6 +296,7 @@ impl Default for PositionParams {
             sv_threshold: 0.12,
             merge_subgrid: 8,
             far_dist: 2.0,
+            smooth_far_dist: 0.0,
             plane_offset: PlaneOffset::Crossing,
             smooth_radius: 1.5,
             rank_radius: 2.0,
@@ -318,6 +332,10 @@ impl PositionParams {
         if !(self.far_dist.is_finite() && self.far_dist >= 0.0) {
             let got = self.far_dist.to_string();
             return bad("far_dist", "a finite number ≥ 0", got);
+        }
+        if !(self.smooth_far_dist.is_finite() && self.smooth_far_dist >= 0.0) {
+            let got = self.smooth_far_dist.to_string();
+            return bad("smooth_far_dist", "a finite number ≥ 0", got);
         }
         Ok(())
     }

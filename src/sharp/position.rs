@@ -29,7 +29,8 @@
 //!
 //! **Far points.** A point outside c grown by `far_dist` voxels per side (τ-space
 //! L∞) is recomputed with the smallest kept singular value dropped, down to
-//! k = 1; if it is still far, the vertex is x0 and smooth ([`Fallback`]). A cube
+//! k = 1; a k = 1 point may lie only `smooth_far_dist` outside c (0 by default:
+//! inside it). If it is still far, the vertex is x0 and smooth ([`Fallback`]). A cube
 //! without any chosen gradient is x0 with k = 0, smooth, and never a selection
 //! candidate (the authors' code leaves k undefined there, reference-notes §7.2).
 
@@ -335,6 +336,7 @@ impl Positioner {
             .max(1);
         let coef = eig.coefficients(&planes.atb, k_svd);
         let limit = 0.5 + self.params.far_dist;
+        let smooth_limit = 0.5 + self.params.smooth_far_dist.min(self.params.far_dist);
         for k in (1..=k_svd).rev() {
             let x = match (k, planes.weighted) {
                 (1, Some((wata, watb))) => eig
@@ -343,7 +345,7 @@ impl Positioner {
                 _ => eig.point(x0, &coef, k),
             };
             let dist = self.linf_from_centre(cube, x);
-            if dist <= limit {
+            if dist <= if k == 1 { smooth_limit } else { limit } {
                 let fallback = if k == k_svd {
                     Fallback::None
                 } else {

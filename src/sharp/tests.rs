@@ -299,11 +299,10 @@ fn set_plane(s: &mut ArraySamples, v: [i64; 3], n: [f64; 3], d: f64) {
     s.set_gradient(v, n.map(|c| (c * m) as f32));
 }
 
-#[test]
-fn far_edge_point_retries_with_one_singular_value() {
-    // Lower corners of c: plane x = 5.5. Upper corners: a plane at 45° to it
-    // through (9.5, 5.5, ·). They meet at y = 9.5, 4 voxels from the cube
-    // centre (beyond far_dist 2): k = 2 is far, k = 1 is not.
+/// The cube c = (5, 5, 5) of [`hand_built`] with two planes that meet 4 voxels
+/// from its centre: x = 5.5 at its lower corners, a plane at 45° to it through
+/// (9.5, 5.5, ·) at its upper ones.
+fn far_edge_samples() -> (Grid, ArraySamples) {
     let (grid, mut s) = hand_built();
     let n1 = [1.0, 0.0, 0.0];
     let a = 45f64.to_radians();
@@ -316,7 +315,20 @@ fn far_edge_point_retries_with_one_singular_value() {
             set_plane(&mut s, v, n2, d2);
         }
     }
-    let mut pos = positioner(grid, GradientSet::CubeCorners);
+    (grid, s)
+}
+
+#[test]
+fn far_edge_point_retries_with_one_singular_value() {
+    // k = 2 is beyond far_dist 2; the k = 1 point is 1.5 voxels out, allowed
+    // when smooth points may lie as far out as any (the paper).
+    let (grid, s) = far_edge_samples();
+    let params = PositionParams {
+        gradient_set: GradientSet::CubeCorners,
+        smooth_far_dist: 2.0,
+        ..PositionParams::default()
+    };
+    let mut pos = Positioner::new(grid, 0.0, params).unwrap();
     let v = pos.position(&s, [5, 5, 5]).unwrap();
     assert_eq!(v.fallback, Fallback::Reduced { from: 2 });
     assert_eq!(v.rank, 1);
@@ -324,6 +336,18 @@ fn far_edge_point_retries_with_one_singular_value() {
     assert!(!v.is_candidate());
     assert!(v.linf_dist <= 1.5);
     assert!(v.singular_values[1] >= 0.1);
+}
+
+#[test]
+fn smooth_point_outside_its_cube_falls_back_to_the_centroid() {
+    // By default a k = 1 point must lie inside its cube: the retry's point,
+    // 1.5 voxels out, is refused and the vertex is the crossing centroid.
+    let (grid, s) = far_edge_samples();
+    let mut pos = positioner(grid, GradientSet::CubeCorners);
+    let v = pos.position(&s, [5, 5, 5]).unwrap();
+    assert_eq!(v.fallback, Fallback::FarCentroid { from: 2 });
+    assert_eq!(v.class, VertexClass::Smooth);
+    assert!(v.linf_dist <= 0.5, "{}", v.linf_dist);
 }
 
 #[test]
