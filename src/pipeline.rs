@@ -799,10 +799,10 @@ pub fn extract(
     Ok(report)
 }
 
-/// The merge map: every vertex of a covered cube → the covering selected vertex.
-/// Unselected sharp vertices that survive keep the class MERGESHARP gave them:
-/// they lie on a feature (k ≥ 2), often between two selected vertices of one
-/// edge, and written as smooth they broke the SELECTIVEFINDSHARP chain there.
+/// The merge map: every vertex of a covered cube → the covering selected
+/// vertex; completed corners moved to their point, as corners; unselected,
+/// uncovered candidates (if the selection lists them) moved back to their
+/// crossing centroid, as smooth vertices.
 fn build_merge_map(
     selection: &crate::sharp::select::Selection,
     near: &[NearCube],
@@ -818,19 +818,19 @@ fn build_merge_map(
             }
         }
     }
-    // Completed corners: written at their point, as corners.
-    let moved: Vec<(u64, [f32; 3])> = selection
-        .moved
-        .iter()
-        .map(|&(id, u)| {
-            let w = grid.world(u.map(f64::from));
-            (id, [w[0] as f32, w[1] as f32, w[2] as f32])
-        })
-        .collect();
-    let classes = moved
+    let world = |&(id, u): &(u64, [f32; 3])| {
+        let w = grid.world(u.map(f64::from));
+        (id, [w[0] as f32, w[1] as f32, w[2] as f32])
+    };
+    let mut moved: Vec<(u64, [f32; 3])> = selection.moved.iter().map(world).collect();
+    let mut classes: Vec<(u64, u8)> = moved
         .iter()
         .map(|m| (m.0, crate::mesh::CLASS_CORNER))
         .collect();
+    for m in selection.unselected.iter().map(world) {
+        classes.push((m.0, crate::mesh::CLASS_SMOOTH));
+        moved.push(m);
+    }
     MergeMap::from_pairs(pairs, classes)?.with_moves(moved)
 }
 
@@ -1388,6 +1388,7 @@ impl Records {
             }
             if let Some(v) = head.filter(|v| candidates && nverts == 1 && v.is_candidate()) {
                 let u = self.grid.to_unit(v.position);
+                let x0 = self.grid.to_unit(v.centroid);
                 self.table.push(SharpCandidate {
                     vertex: first,
                     cube: cube.cube,
@@ -1395,6 +1396,7 @@ impl Records {
                     linf: v.linf_dist as f32,
                     unit_pos: [u[0] as f32, u[1] as f32, u[2] as f32],
                     edge_dir: unit_direction(&self.grid, v.edge_dir),
+                    centroid: x0.map(|c| c as f32),
                 });
                 near_cells.push(cell);
             }
@@ -1580,5 +1582,6 @@ fn smooth_vertex(x: [f64; 3]) -> CubeVertex {
         num_gradients: 0,
         singular_values: [0.0; 3],
         fallback: crate::sharp::Fallback::None,
+        centroid: x,
     }
 }

@@ -418,7 +418,7 @@ proptest! {
             }
             let unit_pos: [f32; 3] = std::array::from_fn(|d| cube[d] as f32 + 0.5 + off[d]);
             let linf = off.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-            table.push(SharpCandidate { vertex: key, cube, corner, linf, unit_pos, edge_dir: [0.0; 3] });
+            table.push(SharpCandidate { vertex: key, cube, corner, linf, unit_pos, edge_dir: [0.0; 3], centroid: unit_pos });
         }
         let sel = select(&table, dims, &SelectParams::default());
         let selected: HashSet<u64> = sel.selected.iter().map(|c| c.vertex).collect();

@@ -94,6 +94,11 @@ pub struct ExtractArgs {
     /// that no cube classed as a corner (MERGESHARP's selection as in the paper).
     #[arg(long)]
     pub no_corner_completion: bool,
+    /// Leave sharp vertices that are neither selected nor merged at their sharp
+    /// point and class (default: back to their cube's crossing centroid, as
+    /// smooth vertices, as the authors' code does).
+    #[arg(long)]
+    pub keep_unselected_sharp: bool,
     /// Keep both triangles of a zero-area fold left by merging (opposite
     /// orientations over the same three vertices).
     #[arg(long)]
@@ -364,6 +369,7 @@ fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
                 enabled: !args.no_corner_completion && !paper,
                 ..CornerParams::default()
             },
+            unselected_to_centroid: !args.keep_unselected_sharp,
             ..SelectParams::default()
         },
         merge: !args.no_merge,

@@ -306,6 +306,7 @@ mod tests {
                     linf: 0.3,
                     unit_pos: p,
                     edge_dir: d,
+                    centroid: p,
                 });
             }
         }
@@ -387,6 +388,7 @@ mod tests {
                     linf: 0.3,
                     unit_pos: p,
                     edge_dir: [-a.sin(), a.cos(), 0.0],
+                    centroid: p,
                 }
             })
             .collect();

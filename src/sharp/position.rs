@@ -117,6 +117,9 @@ pub struct CubeVertex {
     pub singular_values: [f64; 3],
     /// Whether and how the point fell back.
     pub fallback: Fallback,
+    /// The centroid x0 of the cube's bipolar-edge crossings (world units),
+    /// where the vertex goes if the selection leaves it alone.
+    pub centroid: [f64; 3],
 }
 
 impl CubeVertex {
@@ -364,6 +367,7 @@ impl Positioner {
                     num_gradients: planes.count,
                     singular_values: sv,
                     fallback,
+                    centroid: x0,
                 };
             }
         }
@@ -384,6 +388,7 @@ impl Positioner {
             num_gradients: n,
             singular_values: [0.0; 3],
             fallback: fb,
+            centroid: x0,
         }
     }
 

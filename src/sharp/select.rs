@@ -40,6 +40,10 @@ pub struct SharpCandidate {
     pub unit_pos: [f32; 3],
     /// For an edge: the edge's unit direction in τ-space; 0 for a corner.
     pub edge_dir: [f32; 3],
+    /// The centroid of the cube's bipolar-edge crossings (τ-space): where the
+    /// vertex goes if it is neither selected nor merged (see
+    /// [`Selection::unselected`]).
+    pub centroid: [f32; 3],
 }
 
 /// Every sharp candidate of the volume, gathered slab by slab.
@@ -102,6 +106,16 @@ pub struct SelectParams {
     pub min_separation: f32,
     /// Corner completion before the selection (see `corners.rs`).
     pub corners: CornerParams,
+    /// Candidates left neither selected nor covered go back to their cube's
+    /// crossing centroid, as smooth vertices ([`Selection::unselected`]). The
+    /// paper is silent; the authors' code does the same for every unselected,
+    /// uncovered sharp cube (reference-notes §4, final positions). Left at its
+    /// sharp point, such a vertex sits on the feature beside a selected one
+    /// (skipped as degenerate, far, or on the boundary) and its quads fold.
+    /// Sweep (80 cases, seed 1): degree error 548 → 531, spurious sharp length
+    /// 5.2 → 4.8 %, folded triangles 368 → 354; moved but kept sharp: 544,
+    /// 5.5 %, 355. `--keep-unselected-sharp` turns it off.
+    pub unselected_to_centroid: bool,
 }
 
 impl Default for SelectParams {
@@ -111,6 +125,7 @@ impl Default for SelectParams {
             max_triangle_angle_deg: 140.0,
             min_separation: 1.0,
             corners: CornerParams::default(),
+            unselected_to_centroid: true,
         }
     }
 }
@@ -132,6 +147,9 @@ pub struct SelectStats {
     pub covered_point: u64,
     /// Of those, cubes that joined that cover (merged into its vertex).
     pub joined: u64,
+    /// Candidates neither selected nor covered, moved back to their
+    /// crossing centroid as smooth vertices ([`SelectParams::unselected_to_centroid`]).
+    pub to_centroid: u64,
     /// Skipped: would make a degenerate triangle.
     pub degenerate: u64,
     /// Corners placed by corner completion where three edge chains meet.
@@ -151,6 +169,10 @@ pub struct Selection {
     /// Selected vertices whose point corner completion moved: (vertex, τ-space
     /// point), to be written there as corners.
     pub moved: Vec<(u64, [f32; 3])>,
+    /// Candidates neither selected nor covered, with their crossing centroid
+    /// (τ-space), in cube order: to be written there as smooth vertices when
+    /// [`SelectParams::unselected_to_centroid`] (else empty).
+    pub unselected: Vec<(u64, [f32; 3])>,
 }
 
 /// Linear key of a cube in a grid of `dims` vertices.
@@ -271,7 +293,25 @@ pub fn select(table: &SharpVertexTable, dims: [usize; 3], params: &SelectParams)
             cover_around_point(&mut sel.cover, c, home, dims);
         }
     }
+    if params.unselected_to_centroid {
+        sel.unselected = unselected(table, &sel, dims);
+        sel.stats.to_centroid = sel.unselected.len() as u64;
+    }
     sel
+}
+
+/// The candidates of `table` that `sel` neither selected nor covered, with
+/// their centroids, ordered by cube.
+fn unselected(table: &SharpVertexTable, sel: &Selection, dims: [usize; 3]) -> Vec<(u64, [f32; 3])> {
+    let selected: HashSet<u64> = sel.selected.iter().map(|c| c.vertex).collect();
+    let mut out: Vec<(u64, u64, [f32; 3])> = table
+        .iter()
+        .filter(|c| !selected.contains(&c.vertex))
+        .map(|c| (cube_key(c.cube, dims), c.vertex, c.centroid))
+        .filter(|(key, _, _)| !sel.cover.contains_key(key))
+        .collect();
+    out.sort_by_key(|e| (e.0, e.1));
+    out.into_iter().map(|(_, v, p)| (v, p)).collect()
 }
 
 /// Candidate `c` carrying the completed corner at `q`.
@@ -446,10 +486,36 @@ mod tests {
             linf,
             unit_pos,
             edge_dir: [0.0; 3],
+            centroid: unit_pos,
         }
     }
 
     const DIMS: [usize; 3] = [40, 40, 40];
+
+    #[test]
+    fn unselected_uncovered_candidates_go_back_to_their_centroid() {
+        // 1 is selected and covers 2; 3 is too far from its cube to be selected
+        // and lies outside every cover; 4 touches the grid boundary.
+        let mut t = SharpVertexTable::new();
+        t.push(cand(1, [10, 10, 10], false, 0.1));
+        t.push(cand(2, [11, 10, 10], false, 0.2));
+        let mut far = cand(3, [20, 20, 20], false, 3.0);
+        far.centroid = [20.4, 20.6, 20.5];
+        t.push(far);
+        t.push(cand(4, [0, 5, 5], true, 0.1));
+        let s = select(&t, DIMS, &SelectParams::default());
+        assert_eq!(s.selected.iter().map(|c| c.vertex).collect::<Vec<_>>(), [1]);
+        assert_eq!(
+            s.unselected,
+            [(4, [0.5, 5.5, 5.5]), (3, [20.4, 20.6, 20.5])]
+        );
+        let keep = SelectParams {
+            unselected_to_centroid: false,
+            ..SelectParams::default()
+        };
+        assert_eq!(s.stats.to_centroid, 2);
+        assert!(select(&t, DIMS, &keep).unselected.is_empty());
+    }
 
     #[test]
     fn corners_win_over_edges_and_cover_their_neighbours() {

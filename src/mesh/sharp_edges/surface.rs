@@ -125,14 +125,16 @@ impl MeshSink for SurfaceScorer<'_> {
         let store = self.store.as_mut().ok_or_else(not_started)?;
         store.seal()?;
         let mut p = [[0.0; 3]; 3];
+        let mut cls = [0u8; 3];
         for (k, &i) in t.iter().enumerate() {
-            let (q, _) = store.get(i).ok_or_else(|| {
+            let (q, c) = store.get(i).ok_or_else(|| {
                 Error::Other(format!(
                     "surface score: triangle refers to vertex {i} of {}",
                     self.n_vertices
                 ))
             })?;
             p[k] = q.map(f64::from);
+            cls[k] = c;
         }
         self.triangles += 1;
         for (a, b) in [(0, 1), (1, 2), (2, 0)] {
@@ -140,7 +142,23 @@ impl MeshSink for SurfaceScorer<'_> {
         }
         self.sample([0, 1, 2].map(|d| (p[0][d] + p[1][d] + p[2][d]) / 3.0));
         match self.truth.folded(p) {
-            Some(true) => self.folded += 1,
+            Some(true) => {
+                self.folded += 1;
+                if let Ok(f) = std::env::var("CREASE_DUMP_FOLDS") {
+                    use std::io::Write;
+                    let mut o = std::fs::OpenOptions::new()
+                        .append(true)
+                        .create(true)
+                        .open(f)
+                        .unwrap();
+                    writeln!(
+                        o,
+                        "{} {} {} {} {} {}",
+                        t[0], t[1], t[2], cls[0], cls[1], cls[2]
+                    )
+                    .unwrap();
+                }
+            }
             Some(false) => {}
             None => self.degenerate += 1,
         }
