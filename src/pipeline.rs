@@ -247,6 +247,9 @@ pub struct MeshCounts {
     /// Pockets (three triangles fanned around a merged vertex beside its own
     /// fan) replaced by their base triangle.
     pub pockets_closed: u64,
+    /// Quads split along their other diagonal where merging made the first a
+    /// non-manifold edge.
+    pub resplits: u64,
     /// Active cubes (cubes with a bipolar edge).
     pub active_cubes: u64,
     /// DMC vertices before merging.
@@ -791,6 +794,7 @@ pub fn extract(
     report.mesh.fold_removed = fin.fold_removed;
     report.mesh.cap_flips = fin.cap_flips;
     report.mesh.pockets_closed = fin.pockets_closed;
+    report.mesh.resplits = fin.resplits;
     report.mesh.sharp_edge_vertices = counting.edge;
     report.mesh.sharp_corner_vertices = counting.corner;
     report.timings_s.merge_write = t_fin.elapsed().as_secs_f64();

@@ -11,6 +11,12 @@ use std::path::Path;
 /// Synthesises `synth` args into `dir`, extracts with `extra`, returns the
 /// report's `sharp_graph.truth` and `parameters`.
 fn case(dir: &Path, name: &str, synth: &[&str], extra: &[&str]) -> (Value, Value) {
+    let r = case_report(dir, name, synth, extra);
+    (r["sharp_graph"]["truth"].clone(), r["parameters"].clone())
+}
+
+/// [`case`], returning the whole report.
+fn case_report(dir: &Path, name: &str, synth: &[&str], extra: &[&str]) -> Value {
     let vol = dir.join(format!("{name}.nhdr"));
     let truth = dir.join(format!("{name}.json"));
     if !vol.exists() {
@@ -43,8 +49,7 @@ fn case(dir: &Path, name: &str, synth: &[&str], extra: &[&str]) -> (Value, Value
         "--quiet",
     ];
     args.extend_from_slice(extra);
-    let r = run_for_report(&args, &report);
-    (r["sharp_graph"]["truth"].clone(), r["parameters"].clone())
+    run_for_report(&args, &report)
 }
 
 /// A cylinder in a general pose (drawn by the sweep, seed 1 case 16) at spacing
@@ -136,4 +141,37 @@ fn paper_mode_and_repair_switches_are_applied() {
         err(&default_t),
         err(&paper_t)
     );
+}
+
+/// A pocketed block (the sweep's seed 31415, case 34) at spacing 1,1,2 where
+/// merging gives two quads the same diagonal: an edge of four triangles. The
+/// final pass splits one of them the other way, and the mesh is manifold.
+#[test]
+fn a_non_manifold_diagonal_is_split_the_other_way() {
+    let dir = tempfile::tempdir().unwrap();
+    let pocket = &[
+        "pocket",
+        "--dims",
+        "64,64,32",
+        "--spacing",
+        "1,1,2",
+        "--rotate",
+        "-17.1702,-39.7104,-101.0676",
+        "--blur",
+        "0.608",
+        "--noise",
+        "0.85",
+        "--seed",
+        "30887919",
+        "--dtype",
+        "u8",
+    ];
+    let non_manifold = |r: &Value| r["sharp_graph"]["mesh_edges"]["non_manifold_edges"].as_u64();
+    let kept = case_report(dir.path(), "pocket", pocket, &["--no-resplits"]);
+    assert_eq!(kept["parameters"]["repairs"]["resplits"], false);
+    assert_eq!(kept["mesh"]["resplits"], 0);
+    assert!(non_manifold(&kept).unwrap() > 0, "{}", kept["sharp_graph"]);
+    let split = case_report(dir.path(), "pocket", pocket, &[]);
+    assert!(split["mesh"]["resplits"].as_u64().unwrap() > 0);
+    assert_eq!(non_manifold(&split), Some(0));
 }

@@ -109,12 +109,16 @@ pub struct ExtractArgs {
     /// Do not flip caps (160°+ triangles along a sharp edge) across their long edge.
     #[arg(long)]
     pub no_cap_flips: bool,
+    /// Keep a quad's diagonal even where merging made it a non-manifold edge
+    /// (default: split that quad along its other diagonal).
+    #[arg(long)]
+    pub no_resplits: bool,
     /// The paper's method as published: planes extrapolated from their vertices
     /// (--plane-offset vertex), ScalarTest in index units (--scalar-window index),
     /// unweighted smooth points and ranks (--smooth-radius 0 --rank-radius 0), the
     /// singular-value threshold 0.1, smooth vertices as far out as any
     /// (--smooth-far-dist = --far-dist), no corner completion, no fold removal,
-    /// pockets or cap flips. Overrides those options.
+    /// pockets, cap flips or re-splits. Overrides those options.
     #[arg(long)]
     pub paper: bool,
     /// Singular values below this fraction of the largest count as zero.
@@ -377,6 +381,7 @@ fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
             folds: !args.no_fold_removal && !paper,
             pockets: !args.no_pockets && !paper,
             cap_flips: !args.no_cap_flips && !paper,
+            resplits: !args.no_resplits && !paper,
         },
         threads: args.progress.threads(),
         temp_dir: args.temp_dir.clone(),

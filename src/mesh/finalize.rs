@@ -18,6 +18,7 @@
 
 use super::caps::{cap_apex, edge_key, Cap, CapFlips, CapSlab};
 use super::pockets::{PocketSlab, Pockets, REMOVED};
+use super::resplit::{self, ResplitSlab, SplitQuad};
 use super::scratch::ScratchFile;
 use super::{
     too_many_vertices, ChunkStore, MergeMap, MeshSink, QuadRecord, VertexRecord, MAX_VERTICES,
@@ -58,6 +59,9 @@ pub struct FinalStats {
     /// fan) replaced by their base triangle (see `pockets.rs`); each removes two
     /// triangles.
     pub pockets_closed: u64,
+    /// Quads split along their other diagonal because merging made the first
+    /// a non-manifold edge (see `resplit.rs`).
+    pub resplits: u64,
 }
 
 /// How one quad splits into triangles, as corner indices 0..4 of the quad.
@@ -197,6 +201,9 @@ pub struct RepairParams {
     pub pockets: bool,
     /// Flip caps across their long edge (`caps.rs`).
     pub cap_flips: bool,
+    /// Split a quad along its other diagonal where merging made the first a
+    /// non-manifold edge (`resplit.rs`).
+    pub resplits: bool,
 }
 
 impl Default for RepairParams {
@@ -205,6 +212,7 @@ impl Default for RepairParams {
             folds: true,
             pockets: true,
             cap_flips: true,
+            resplits: true,
         }
     }
 }
@@ -215,6 +223,7 @@ impl RepairParams {
         folds: false,
         pockets: false,
         cap_flips: false,
+        resplits: false,
     };
 }
 
@@ -281,6 +290,14 @@ struct SlabTriangles {
     sharp_edges: Vec<(u64, usize)>,
     /// (merge target, triangle) for every target corner of every triangle.
     target_corners: Vec<(u32, usize)>,
+    /// Its quads split in two whose triangles touch a merge target.
+    split_quads: Vec<SplitQuad>,
+}
+
+impl ResplitSlab for SlabTriangles {
+    fn split_quads(&self) -> &[SplitQuad] {
+        &self.split_quads
+    }
 }
 
 impl PocketSlab for SlabTriangles {
@@ -543,9 +560,12 @@ impl BatchWriter<'_> {
             repairs.close_pockets(&zs, &mut self.pending);
         }
         if self.repairs.cap_flips {
-            repairs.flip_caps(zs, &mut self.pending, &self.written);
+            repairs.flip_caps(zs.clone(), &mut self.pending, &self.written);
         }
         let folds = self.repairs.folds;
+        if self.repairs.resplits {
+            self.stats.resplits += repairs.resplit(&zs, &mut self.pending, &self.written, folds);
+        }
         for _ in 0..ready {
             let Some(part) = self.pending.pop_front() else {
                 break;
@@ -644,6 +664,42 @@ impl Repairs<'_> {
     }
 }
 
+impl Repairs<'_> {
+    /// Decides and applies the re-splits of the quads in slabs `zs` (the front
+    /// of `pending`); returns how many were made.
+    fn resplit(
+        &mut self,
+        zs: &std::ops::RangeInclusive<usize>,
+        pending: &mut VecDeque<SlabTriangles>,
+        written: &VecDeque<SlabTriangles>,
+        folds: bool,
+    ) -> u64 {
+        fn as_dyn(p: &SlabTriangles) -> &dyn ResplitSlab {
+            p
+        }
+        let decided = {
+            let p: Vec<&dyn ResplitSlab> = pending.iter().map(as_dyn).collect();
+            let w: Vec<&dyn ResplitSlab> = written.iter().map(as_dyn).collect();
+            resplit::decide(zs, &p, &w, self.caps.busy(), folds)
+        };
+        for r in &decided {
+            let Some(part) = pending.iter_mut().find(|p| p.z == r.z) else {
+                continue;
+            };
+            for (k, new) in r.new.iter().enumerate() {
+                let i = r.first + k;
+                let (old, touches) = part.triangles[i];
+                part.triangles[i] = (*new, touches);
+                if touches {
+                    self.same.replace((r.z, i), old, *new);
+                }
+                self.caps.freeze((r.z, i));
+            }
+        }
+        decided.len() as u64
+    }
+}
+
 /// Filters slab `part`'s triangles in order and appends the survivors.
 fn write_slab_triangles(
     part: &SlabTriangles,
@@ -721,6 +777,13 @@ fn triangulate_one(
     let compact = ids.map(|id| (id - map.merged_below(id)) as u32);
     let target = ids.map(|id| map.is_target(id));
     let touches = target.iter().any(|&t| t);
+    if let (QuadSplit::Two(ts), true) = (&split, touches) {
+        out.split_quads.push(SplitQuad {
+            first: out.triangles.len(),
+            ids: compact,
+            along02: *ts == SPLIT_02,
+        });
+    }
     for t in tris {
         let index = out.triangles.len();
         out.triangles.push((t.map(|i| compact[i]), touches));

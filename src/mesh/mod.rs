@@ -30,6 +30,7 @@ pub mod off;
 pub mod ply;
 mod pockets;
 pub mod reader;
+mod resplit;
 mod scratch;
 pub mod sharp_edges;
 pub mod stl;
