@@ -189,6 +189,7 @@ fn cube_roundtrips_through_ply() {
             fold_removed: 0,
             cap_flips: 0,
             pockets_closed: 0,
+            resplits: 0,
         }
     );
     let (vs, ts) = read_ply(&path).unwrap();
