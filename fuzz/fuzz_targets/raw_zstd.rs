@@ -31,6 +31,7 @@ fuzz_target!(|data: &[u8]| {
         }),
         spacing: None,
         header_bytes: Some(((data[0] >> 4) & 3) as u64),
+        series: None,
     };
     let path = scratch("v.raw.zst");
     std::fs::write(&path, &data[4..]).unwrap();

@@ -3,6 +3,7 @@
 
 use super::InputArgs;
 use clap::Args;
+use crease::volume::dicom;
 use crease::volume::stats::StatsSummary;
 use crease::volume::VolumeInfo;
 use crease::Result;
@@ -12,7 +13,7 @@ use serde_json::json;
 #[derive(Args, Debug)]
 #[command(mut_arg("input", |a| a.help(
     "Input volume (.nrrd, .nhdr, .mhd, .mha, .vgi, .tif/.tiff, a directory or quoted \
-     glob of TIFF slices, raw, *.raw.zst, - for stdin) or mesh (.ply; .stl, .vtp, .off, \
+     glob of TIFF slices or DICOM files (several series: listed), .dcm, raw, *.raw.zst, - for stdin) or mesh (.ply; .stl, .vtp, .off, \
      .obj are recognised but not read)"
 )))]
 pub struct InfoArgs {
@@ -29,6 +30,9 @@ pub fn run(args: InfoArgs) -> Result<()> {
     if crease::mesh::info::is_mesh_path(path) {
         return super::mesh_info::run(path, args.json);
     }
+    if list_dicom_series(&args)? {
+        return Ok(());
+    }
     let mut src = args.input.open()?;
     let info = src.info().clone();
     let stats = crease::volume::stats::scan(src.as_mut())?;
@@ -39,6 +43,43 @@ pub fn run(args: InfoArgs) -> Result<()> {
         print_text(&info, &summary);
     }
     Ok(())
+}
+
+/// A DICOM folder or glob of several series and no `--series`: lists them
+/// (what a DICOM browser shows first) and returns true.
+fn list_dicom_series(args: &InfoArgs) -> Result<bool> {
+    let path = &args.input.input;
+    if args.input.series.is_some()
+        || std::path::Path::new(path).is_file()
+        || !dicom::is_dicom_input(path)
+    {
+        return Ok(false);
+    }
+    let series = dicom::list_series(path)?;
+    if series.len() < 2 {
+        return Ok(false);
+    }
+    if args.json {
+        let list: Vec<_> = series
+            .iter()
+            .map(|s| {
+                json!({"uid": s.uid, "number": s.number, "modality": s.modality,
+                       "description": s.description, "files": s.files,
+                       "columns": s.size[0], "rows": s.size[1]})
+            })
+            .collect();
+        println!(
+            "{}",
+            json!({"path": path, "format": "DICOM", "series": list})
+        );
+    } else {
+        println!("input     {path} (DICOM, {} series)", series.len());
+        for s in &series {
+            println!("series    {}", s.describe());
+        }
+        println!("choose one with --series UID for its dims, spacing, range and ISO50");
+    }
+    Ok(true)
 }
 
 fn to_json(info: &VolumeInfo, s: &StatsSummary) -> serde_json::Value {

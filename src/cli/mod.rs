@@ -37,7 +37,7 @@ pub enum Command {
     /// Compute RELIABLEGRAD gradients at every vertex once, for reuse by extract.
     Gradients(gradients::GradientsArgs),
     /// Extract an isosurface mesh whose sharp edges and corners are mesh edges and vertices.
-    Extract(extract::ExtractArgs),
+    Extract(Box<extract::ExtractArgs>),
     /// Find the sharp mesh edges of a PLY mesh (SELECTIVEFINDSHARP) and count their degrees.
     Edges(edges::EdgesArgs),
     /// Run the whole job on a built-in sample (a rotated stepped block).
@@ -58,7 +58,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Synth(a) => synth::run(a),
         Command::Info(a) => info::run(a),
         Command::Gradients(a) => gradients::run(a),
-        Command::Extract(a) => extract::run(a),
+        Command::Extract(a) => extract::run(*a),
         Command::Edges(a) => edges::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Compare(a) => compare::run(a),
@@ -72,7 +72,8 @@ pub fn run(cli: Cli) -> Result<()> {
 #[derive(Args, Debug, Clone)]
 pub struct InputArgs {
     /// Input volume: .nrrd, .nhdr, .mhd, .mha, .vgi, .tif/.tiff (multi-page), a directory or
-    /// glob (scan/slice_*.tif) of TIFF slices, a raw file, *.raw.zst, or - for stdin.
+    /// glob (scan/slice_*.tif) of TIFF slices or of DICOM files (one series; .dcm), a raw
+    /// file, *.raw.zst, or - for stdin.
     pub input: String,
     /// Grid size X,Y,Z (raw input and stdin).
     #[arg(long, value_parser = parse_dims)]
@@ -89,6 +90,10 @@ pub struct InputArgs {
     /// Bytes to skip before the first sample (raw input).
     #[arg(long)]
     pub header_bytes: Option<u64>,
+    /// Series Instance UID of the DICOM series to read, when a folder holds several
+    /// (`crease info FOLDER` lists them).
+    #[arg(long, value_name = "UID")]
+    pub series: Option<String>,
 }
 
 impl InputArgs {
@@ -100,6 +105,7 @@ impl InputArgs {
             endian: self.endian,
             spacing: self.spacing,
             header_bytes: self.header_bytes,
+            series: self.series.clone(),
         }
     }
 

@@ -11,6 +11,7 @@
 //! `f64` keep 24 bits of mantissa (relative error below 6e-8), far below CT noise.
 
 pub mod bytes;
+pub mod dicom;
 pub mod files;
 pub mod metaimage;
 pub mod nrrd;
@@ -252,4 +253,6 @@ pub struct RawLayout {
     pub spacing: Option<[f64; 3]>,
     /// `--header-bytes N`: bytes to skip before the first sample.
     pub header_bytes: Option<u64>,
+    /// `--series UID`: which DICOM series of a folder to read.
+    pub series: Option<String>,
 }

@@ -1,8 +1,10 @@
 //! [`open`]: the one entry point from a path to a [`SliceSource`].
 //!
 //! The format follows the extension: `.nrrd`/`.nhdr` NRRD, `.mhd`/`.mha`
-//! MetaImage, `.vgi` VGStudio, `.tif`/`.tiff` (multi-page) TIFF, a directory
-//! or a glob pattern (`scan/slice_*.tif`) a TIFF stack, `-` stdin (raw),
+//! MetaImage, `.vgi` VGStudio, `.tif`/`.tiff` (multi-page) TIFF, `.dcm` or a
+//! file with the DICOM marker a DICOM series (the file's, from its folder), a
+//! directory or a glob pattern (`scan/slice_*.tif`) a TIFF stack — or a DICOM
+//! series when it holds DICOM files and no TIFF name —, `-` stdin (raw),
 //! anything else raw (`*.zst` and `*.gz` decoded) — unless the file starts
 //! with the NRRD magic `NRRD000`, which is read as NRRD whatever its name.
 
@@ -41,6 +43,8 @@ pub fn open_with(
         open_meta(path, layout, opts)
     } else if lower.ends_with(".vgi") {
         open_vgi(path, layout, opts)
+    } else if super::dicom::is_dicom_input(path) {
+        super::dicom::open_dicom(path, layout)
     } else if is_tiff_name(&lower)
         || std::path::Path::new(path).is_dir()
         || super::files::is_glob(path)
