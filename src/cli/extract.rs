@@ -75,6 +75,13 @@ pub struct ExtractArgs {
     /// Write the sharp-edge graph (SELECTIVEFINDSHARP): .ply, .obj, .vtk, .vtp or .line.
     #[arg(long)]
     pub edges: Option<PathBuf>,
+    /// Close the surface where it leaves the volume, as if the volume were padded with
+    /// background (one sample on every side; coordinates unchanged): the mesh is closed
+    /// and the cut's rim is a sharp edge. The background is the histogram's background
+    /// peak (below the isovalue; one extra pass over the input), or the value given as
+    /// --close=VALUE (needed for stdin).
+    #[arg(long, num_args = 0..=1, require_equals = true, value_name = "BACKGROUND")]
+    pub close: Option<Option<f32>>,
     /// At the end, draw the written .ply mesh (and the --edges, in red) to this
     /// PNG: iso view, 1024×768 (`crease render` offers other views and sizes).
     #[arg(long)]
@@ -162,14 +169,18 @@ pub fn run(args: ExtractArgs) -> Result<()> {
     if let Some(p) = &args.preview {
         super::render::check_preview(&args.output, p)?;
     }
-    let mut src = args.input.open()?;
+    let (mut src, probe) =
+        super::close::wrap(args.input.open()?, args.close, params.iso, &args.input)?;
     let info = src.info().clone();
     let frame = VoxelFrame::new(info.grid.origin, info.grid.spacing).ok();
     let truth = args
         .sharp
         .read_truth(frame, "the volume's spacing is not positive")?;
     let mut grad_src = match &args.gradients {
-        Some(g) => Some(crease::volume::open(g, &Default::default())?),
+        Some(g) => Some(super::close::wrap_gradients(
+            crease::volume::open(g, &Default::default())?,
+            args.close.is_some(),
+        )?),
         None => None,
     };
     let writer_options = WriterOptions {
@@ -269,6 +280,7 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         if let Some(g) = &graph {
             print_graph_summary(&args, g, comparison.as_ref(), cut.as_ref());
         }
+        super::close::hint(graph.as_ref().map(|g| g.mesh.boundary_edges), probe);
     }
     if let Some(p) = &args.preview {
         let edges = graph.as_ref().filter(|_| args.edges.is_some());

@@ -1,6 +1,7 @@
 //! Command-line definitions (clap derive) and dispatch. Each subcommand lives in
 //! its own file and only parses, wires library calls and prints.
 
+mod close;
 mod compare;
 mod demo;
 mod edges;

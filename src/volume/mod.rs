@@ -16,6 +16,7 @@ pub mod files;
 pub mod metaimage;
 pub mod nrrd;
 pub mod open;
+pub mod pad;
 pub mod raw;
 pub mod sample;
 pub mod slicefiles;
