@@ -2,6 +2,7 @@
 //! child processes, and the reference data folder.
 #![allow(dead_code)]
 
+pub mod dicom_write;
 pub mod vtp;
 
 use std::path::PathBuf;
