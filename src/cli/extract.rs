@@ -87,6 +87,8 @@ pub struct ExtractArgs {
     #[arg(long)]
     pub preview: Option<PathBuf>,
     #[command(flatten)]
+    pub follow: super::follow::FollowArgs,
+    #[command(flatten)]
     pub sharp: SharpEdgeArgs,
     /// Reuse gradients from `crease gradients` (or the authors' *.grad.nrrd files).
     #[arg(long)]
@@ -161,6 +163,7 @@ pub struct ExtractArgs {
 
 /// Runs `crease extract`.
 pub fn run(args: ExtractArgs) -> Result<()> {
+    super::follow::check(&args.follow, args.iso.as_deref(), args.close)?;
     for path in [&args.report, &args.edges].into_iter().flatten() {
         crease::output::check_destination(path)?;
     }
@@ -169,8 +172,12 @@ pub fn run(args: ExtractArgs) -> Result<()> {
     if let Some(p) = &args.preview {
         super::render::check_preview(&args.output, p)?;
     }
-    let (mut src, probe) =
-        super::close::wrap(args.input.open()?, args.close, params.iso, &args.input)?;
+    let (mut src, probe) = super::close::wrap(
+        super::follow::open(&args.input, &args.follow)?,
+        args.close,
+        params.iso,
+        &args.input,
+    )?;
     let info = src.info().clone();
     let frame = VoxelFrame::new(info.grid.origin, info.grid.spacing).ok();
     let truth = args

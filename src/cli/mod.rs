@@ -6,6 +6,7 @@ mod compare;
 mod demo;
 mod edges;
 mod extract;
+mod follow;
 mod gradients;
 mod info;
 mod mesh_info;

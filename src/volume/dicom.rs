@@ -892,6 +892,134 @@ fn rescale_into(data: &[u8], h: &SliceHeader, out: &mut [f32]) {
     }
 }
 
+/// A DICOM series met file by file, in file order, for `extract --follow`:
+/// the first two files fix the image format and the slice gap, and every
+/// later file must continue the stack (same format and orientation, the
+/// next position along the normal).
+pub struct DicomFollower {
+    first: SliceHeader,
+    normal: [f64; 3],
+    /// Depth along the normal of the first slice, and the gap.
+    depth0: f64,
+    gap: f64,
+}
+
+impl DicomFollower {
+    /// Reads the headers of the first two slice files; returns the follower
+    /// and the volume's info for `nz` slices.
+    pub fn new(
+        path: &str,
+        files: [&Path; 2],
+        nz: usize,
+        layout: &RawLayout,
+    ) -> Result<(DicomFollower, VolumeInfo)> {
+        let header = |f: &Path| {
+            read_header(f)?.ok_or_else(|| Error::input(f, "is a DICOM file but not an image"))
+        };
+        let (a, b) = (header(files[0])?, header(files[1])?);
+        check_image(&a)?;
+        let o = a.orientation.unwrap_or([1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+        let (row, col) = (unit([o[0], o[1], o[2]]), unit([o[3], o[4], o[5]]));
+        let normal = unit(cross(row, col));
+        let (Some(p0), Some(p1)) = (a.position, b.position) else {
+            return Err(Error::input(
+                files[0],
+                "--follow needs Image Position (Patient) in every file (it orders the slices)",
+            ));
+        };
+        let (depth0, gap) = (dot(p0, normal), dot(sub(p1, p0), normal));
+        if gap <= 0.0 {
+            return Err(Error::input(
+                path,
+                format!(
+                    "--follow reads the files in name order, and {} lies {} along the slice \
+                     normal from {}: the files must be named in ascending slice position (read \
+                     the finished folder without --follow)",
+                    files[1].display(),
+                    if gap == 0.0 {
+                        "at the same position"
+                    } else {
+                        "backwards"
+                    },
+                    files[0].display()
+                ),
+            ));
+        }
+        let (rs, cs) = match a.pixel_spacing {
+            Some([r, c]) => (r, c),
+            None => (1.0, 1.0),
+        };
+        let spacing = layout.spacing.unwrap_or([cs, rs, gap]);
+        check_spacing(spacing).map_err(|m| Error::input(path, m))?;
+        let dims = [a.cols, a.rows, nz];
+        volume_bytes(dims, 1, 4).map_err(|m| Error::input(path, m))?;
+        let mut grid = Grid::new(dims, spacing);
+        grid.origin = [dot(p0, row), dot(p0, col), depth0];
+        let info = VolumeInfo {
+            path: path.to_string(),
+            grid,
+            dtype: output_dtype(a.bits_stored, a.signed, std::slice::from_ref(&a)),
+            endian: Endian::Little,
+            format: format!(
+                "DICOM series {} followed as it is written, {} files, {}; spacing from {}",
+                a.series_uid,
+                nz,
+                ts_name(&a.transfer_syntax),
+                if layout.spacing.is_some() {
+                    "--spacing"
+                } else {
+                    "Pixel Spacing and the first two positions"
+                }
+            ),
+            components: 1,
+        };
+        Ok((
+            DicomFollower {
+                first: a,
+                normal,
+                depth0,
+                gap,
+            },
+            info,
+        ))
+    }
+
+    /// Reads slice `z` from `file` into `out`, after checking that the file
+    /// continues the stack.
+    pub fn read(&mut self, z: usize, file: &Path, out: &mut [f32]) -> Result<()> {
+        let h = read_header(file)?
+            .ok_or_else(|| Error::input(file, "is a DICOM file but not an image"))?;
+        check_image(&h)?;
+        let f = &self.first;
+        if (h.rows, h.cols, h.bits_allocated, h.bits_stored, h.signed)
+            != (f.rows, f.cols, f.bits_allocated, f.bits_stored, f.signed)
+            || !close_all(&h.orientation, &f.orientation, 1e-4)
+        {
+            return Err(Error::input(
+                file,
+                format!(
+                    "is not of the series' image format or orientation (first file {})",
+                    f.path.display()
+                ),
+            ));
+        }
+        let want = self.depth0 + z as f64 * self.gap;
+        let depth = h.position.map(|p| dot(p, self.normal));
+        if depth.is_none_or(|d| (d - want).abs() > GAP_TOLERANCE * self.gap) {
+            return Err(Error::input(
+                file,
+                format!(
+                    "lies at slice position {}, but slice {z} of an even stack belongs at \
+                     {want:.4} (gap {:.4}): a missing or misplaced slice",
+                    depth.map_or("(none)".to_string(), |d| format!("{d:.4}")),
+                    self.gap
+                ),
+            ));
+        }
+        read_slice(&h, out)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -13,6 +13,7 @@
 pub mod bytes;
 pub mod dicom;
 pub mod files;
+pub mod follow;
 pub mod metaimage;
 pub mod nrrd;
 pub mod open;

@@ -472,6 +472,67 @@ impl SliceSource for TiffSource {
     }
 }
 
+/// One single-page TIFF slice file read on its own, for `extract --follow`
+/// (which meets the files one by one): its size and sample type fix every
+/// later file's ([`read_slice_file`]).
+#[derive(Clone, Debug)]
+pub struct SliceFile {
+    first: PageFormat,
+    /// Width × height.
+    pub size: [usize; 2],
+    /// Sample type.
+    pub dtype: Dtype,
+    /// Spacing (`--spacing`, the tags, or 1) and where it came from.
+    pub spacing: ([f64; 3], String),
+    /// The compression, for the format line.
+    pub compression: String,
+}
+
+/// Reads the format of the slice file `file` (`layout.spacing` overrides
+/// its tags), as the first slice of a followed stack.
+pub fn slice_file(file: &Path, layout: &RawLayout) -> Result<SliceFile> {
+    let mut dec = open_decoder(file, None)?;
+    let first = page_format(&mut dec, file, None)?;
+    let compression = compression_name(&mut dec);
+    let tags = tag_spacing(&mut dec);
+    Ok(SliceFile {
+        first,
+        size: [first.width, first.height],
+        dtype: first.dtype,
+        spacing: choose_spacing(layout.spacing, tags),
+        compression,
+    })
+}
+
+/// Decodes the single-page slice file `file` into `out`, which must have the
+/// first slice's size and sample type (`buf` is reused between calls).
+pub fn read_slice_file(
+    file: &Path,
+    first: &SliceFile,
+    buf: &mut Vec<u8>,
+    out: &mut [f32],
+) -> Result<()> {
+    let n = first.first.width * first.first.height * first.first.dtype.size();
+    buf.resize(n, 0);
+    let mut dec = open_decoder(file, Some(n))?;
+    let f = page_format(&mut dec, file, None)?;
+    if f != first.first {
+        return Err(Error::input(
+            file,
+            format!(
+                "the slice is {}, but the first slice is {}: every slice of a stack must have \
+                 the same size and sample type",
+                f.describe(),
+                first.first.describe()
+            ),
+        ));
+    }
+    dec.read_image_bytes(buf)
+        .map_err(|e| tiff_error(file, None, e))?;
+    decode(buf, f.dtype, NATIVE, out);
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
