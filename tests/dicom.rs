@@ -357,6 +357,15 @@ fn a_missing_slice_and_a_sideways_drift_are_errors_naming_the_files() {
             "1 slice(s) missing",
         ],
     );
+    // Three files left of four: the smaller of the two gaps is the spacing.
+    let short = dir.path().join("short");
+    small_series(&short, "1.14", 4, [6, 5], |_| {});
+    std::fs::remove_file(short.join("1.14-2.dcm")).unwrap();
+    assert_extract_fails(
+        &short,
+        &[],
+        &["1.14-1.dcm", "1.14-3.dcm", "1 slice(s) missing"],
+    );
     let tilt = dir.path().join("tilt");
     small_series(&tilt, "1.8", 6, [6, 5], |img| {
         let p = img.position.unwrap();

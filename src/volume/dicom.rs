@@ -567,7 +567,13 @@ fn arrange(path: &str, mut slices: Vec<SliceHeader>) -> Result<Series> {
         .collect();
     let mut sorted = gaps.clone();
     sorted.sort_by(f64::total_cmp);
-    let median = sorted[sorted.len() / 2];
+    // The median gap is the series' spacing; with two gaps (three slices)
+    // the smaller, so that one missing slice reads as missing.
+    let median = if sorted.len() == 2 {
+        sorted[0]
+    } else {
+        sorted[sorted.len() / 2]
+    };
     for (k, &g) in gaps.iter().enumerate() {
         let (a, b) = (&slices[k], &slices[k + 1]);
         if g <= median * GAP_TOLERANCE || g <= 1e-6 {
