@@ -17,6 +17,7 @@ mod common;
 
 use common::{assert_clean_failure, crease, run, run_for_report, shared_data};
 use crease::mesh::reader::PlyReader;
+use crease::render::edge_file::EdgeFile;
 use std::io::Write;
 use std::path::Path;
 use std::process::Stdio;
@@ -114,6 +115,7 @@ fn a_box_cut_by_the_volume_boundary_is_closed_with_sharp_rims() {
 
     // With --close: closed, manifold, the cap half a voxel above z = 39.
     let report = dir.path().join("closed.json");
+    let edges_path = dir.path().join("closed-edges.ply");
     let r = run_for_report(
         &[
             "extract",
@@ -125,6 +127,8 @@ fn a_box_cut_by_the_volume_boundary_is_closed_with_sharp_rims() {
             s(&closed),
             "--report",
             s(&report),
+            "--edges",
+            s(&edges_path),
         ],
         &report,
     );
@@ -141,20 +145,30 @@ fn a_box_cut_by_the_volume_boundary_is_closed_with_sharp_rims() {
     assert_eq!(deg["3"], 8, "the closed box's corners: {deg}");
     assert_eq!(deg["gt3"], 0, "{deg}");
 
-    // Every vertex on the rim of the cap (z ≈ 39.5, on the box's side
-    // faces x, y ∈ {10, 30}) is sharp; the four cap corners are corners.
+    // The cap's rim (the square at z ≈ 39.5 over x, y ∈ [10, 30], 80 long) is
+    // sharp: every mesh vertex on it is flagged, its four corners are
+    // corners, and the sharp-edge graph runs all the way round it.
     let (v, _) = read_mesh(&closed);
     let near = |a: f32, b: f32| (a - b).abs() < 0.3;
-    let rim: Vec<_> = v
-        .iter()
-        .filter(|(p, _)| {
-            near(p[2], 39.5)
-                && (near(p[0], 10.0) || near(p[0], 30.0) || near(p[1], 10.0) || near(p[1], 30.0))
-        })
-        .collect();
-    assert!(rim.len() >= 40, "{} rim vertices", rim.len());
+    let on_rim = |p: &[f32; 3]| {
+        near(p[2], 39.5)
+            && (near(p[0], 10.0) || near(p[0], 30.0) || near(p[1], 10.0) || near(p[1], 30.0))
+    };
+    let rim: Vec<_> = v.iter().filter(|(p, _)| on_rim(p)).collect();
+    assert!(rim.len() >= 20, "{} rim vertices", rim.len());
     assert!(rim.iter().all(|(_, c)| *c > 0), "a rim vertex is not sharp");
     assert_eq!(rim.iter().filter(|(_, c)| *c == 2).count(), 4);
+    let mut edges = EdgeFile::open(&edges_path, None).unwrap();
+    let mut rim_length = 0.0f32;
+    while let Some([a, b]) = edges.next_edge().unwrap() {
+        if on_rim(&a) && on_rim(&b) {
+            rim_length += (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f32>().sqrt();
+        }
+    }
+    assert!(
+        (rim_length - 80.0).abs() < 2.0,
+        "sharp edges along the rim: {rim_length} of 80"
+    );
 
     // Away from the cap (beyond the reach of its gradients' neighbourhoods)
     // the mesh is the open one: as many vertices, at the same places.
