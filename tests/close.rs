@@ -303,7 +303,7 @@ fn the_engine_crop_closes_with_sharp_rims_along_the_cut() {
     assert_eq!(info["non_manifold_edges"], 0, "{info}");
     assert_eq!(info["closed"], true, "{info}");
     // The cut faces lie in the padding, more than 0.1 voxel outside [0, n − 1]
-    // on some axis; their rims carry sharp vertices (347 at this commit,
+    // on some axis; their rims carry sharp vertices (347 at commit 5aafa17,
     // against 3 of the open mesh's vertices that DMC placed out there).
     let (v, _) = read_mesh(&closed);
     let dims = [149.0f32, 208.0, 110.0];
