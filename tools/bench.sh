@@ -106,23 +106,48 @@ speed() {
     cat "$f" "${f%.nhdr}.raw" > /dev/null 2>&1 || true   # into the page cache
     for t in 1 2; do
       local files=()
-      : > "$DIR/walls"
+      : > "$DIR/walls$t"
       for r in $(seq "$runs"); do
         local t0 t1
         t0=$(date +%s.%N)
-        "$BIN" extract "$f" --iso "$iso" -o "$DIR/m.ply" --threads $t --quiet --report "$DIR/r$r.json"
+        "$BIN" extract "$f" --iso "$iso" -o "$DIR/m.ply" --threads $t --quiet --report "$DIR/r${t}_$r.json"
         t1=$(date +%s.%N)
-        python3 -c "print($t1 - $t0)" >> "$DIR/walls"
-        files+=("$DIR/r$r.json")
+        python3 -c "print($t1 - $t0)" >> "$DIR/walls$t"
+        files+=("$DIR/r${t}_$r.json")
       done
       local fe_numpy="-" fe_reader="-"
       if [ $have_vtk = 1 ]; then
         fe_numpy=$(python3 tools/flying_edges.py "$f" "$iso" $t "$runs" --load numpy)
         fe_reader=$(python3 tools/flying_edges.py "$f" "$iso" $t "$runs" --load reader)
       fi
-      row "$name" $t "$fe_numpy" "$fe_reader" "$DIR/walls" "${files[@]}"
+      row "$name" $t "$fe_numpy" "$fe_reader" "$DIR/walls$t" "${files[@]}"
     done
+    scaling "$name" "$DIR" >&2
   done
+}
+
+# Amdahl's law per stage from the 1- and 2-thread medians: a stage's serial
+# share s = 2 T2/T1 - 1 (clamped to 0..1), projected to 8 and 16 threads as
+# T1 (s + (1 - s)/n); an upper bound: memory bandwidth and the reader are
+# assumed to keep up.
+scaling() {
+  python3 - "$@" <<'PY'
+import glob, json, statistics, sys
+name, d = sys.argv[1:]
+reps = {t: [json.load(open(f)) for f in sorted(glob.glob(f"{d}/r{t}_*.json"))] for t in (1, 2)}
+walls = {t: statistics.median(float(w) for w in open(f"{d}/walls{t}").read().split()) for t in (1, 2)}
+stages = ["read", "gradients", "positions", "select", "merge_write"]
+med = lambda t, k: statistics.median(r["timings_s"][k] for r in reps[t])
+t1 = {k: med(1, k) for k in stages}
+t2 = {k: med(2, k) for k in stages}
+other1 = walls[1] - sum(t1.values())  # start-up, writing the report, exit
+serial = {k: min(1.0, max(0.0, 2 * t2[k] / t1[k] - 1)) if t1[k] > 0 else 0.0 for k in stages}
+def project(n):
+    return other1 + sum(t1[k] * (serial[k] + (1 - serial[k]) / n) for k in stages)
+shares = ", ".join(f"{k} {serial[k]:.2f}" for k in stages)
+print(f"{name}: 1->2 threads {walls[1] / walls[2]:.2f}x; serial share per stage: {shares}; "
+      f"projected 8 threads {walls[1] / project(8):.1f}x, 16 threads {walls[1] / project(16):.1f}x")
+PY
 }
 
 # Peak RSS per stage: pass 1 / selection / final pass, MiB.

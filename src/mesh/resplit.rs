@@ -164,6 +164,7 @@ fn edge_counts<'a>(
 ) -> HashMap<u64, usize> {
     // edge → (sorted vertex set → orientations seen: bit 0 even, bit 1 odd).
     let mut sets: HashMap<u64, HashMap<[u32; 3], u8>> = HashMap::new();
+    let filter = KeyFilter::new(wanted);
     for part in slabs {
         for i in 0..part.len() {
             let t = part.triangle(i);
@@ -172,7 +173,7 @@ fn edge_counts<'a>(
             }
             for k in 0..3 {
                 let key = edge_key(t[k], t[(k + 1) % 3]);
-                if wanted.contains(&key) {
+                if filter.may_contain(key) && wanted.contains(&key) {
                     let (s, even) = vertex_set(t);
                     *sets.entry(key).or_default().entry(s).or_default() |= if even { 1 } else { 2 };
                 }
@@ -185,6 +186,35 @@ fn edge_counts<'a>(
             (key, n)
         })
         .collect()
+}
+
+/// A bitmap over hashed edge keys: most edges of the window are not wanted,
+/// and one multiply and one bit test rule them out before the hash set.
+struct KeyFilter {
+    bits: Vec<u64>,
+}
+
+impl KeyFilter {
+    /// log2 of the bitmap's size in bits.
+    const LOG_BITS: u32 = 16;
+
+    fn new(keys: &HashSet<u64>) -> Self {
+        let mut bits = vec![0u64; 1 << (Self::LOG_BITS - 6)];
+        for &k in keys {
+            let b = Self::bit(k);
+            bits[b >> 6] |= 1 << (b & 63);
+        }
+        KeyFilter { bits }
+    }
+
+    fn bit(key: u64) -> usize {
+        (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - Self::LOG_BITS)) as usize
+    }
+
+    fn may_contain(&self, key: u64) -> bool {
+        let b = Self::bit(key);
+        self.bits[b >> 6] & (1 << (b & 63)) != 0
+    }
 }
 
 /// The sorted vertex set of `t` and whether `t` is an even permutation of it.

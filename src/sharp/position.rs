@@ -434,6 +434,26 @@ struct Planes {
     rank_ata: Option<[[f64; 3]; 3]>,
 }
 
+/// m += w n nᵀ on and above the diagonal (the sums are symmetric; see
+/// [`mirror_upper`]).
+fn add_outer(m: &mut [[f64; 3]; 3], n: [f64; 3], w: f64) {
+    for i in 0..3 {
+        let wn = w * n[i];
+        for j in i..3 {
+            m[i][j] += wn * n[j];
+        }
+    }
+}
+
+/// Copies the upper triangle of `m` below the diagonal.
+fn mirror_upper(m: &mut [[f64; 3]; 3]) {
+    for i in 0..3 {
+        for j in 0..i {
+            m[i][j] = m[j][i];
+        }
+    }
+}
+
 /// The weight exp(−r²/2ρ²) of a plane anchored r (world) from x0, ρ =
 /// `smooth_radius` smallest spacings ([`PositionParams::smooth_radius`]);
 /// `None` for ρ = 0.
@@ -497,30 +517,31 @@ impl Planes {
                     anchor = [0, 1, 2].map(|k| c[k] - x0[k]);
                 }
             }
+            add_outer(&mut p.ata, n, 1.0);
             for i in 0..3 {
-                for j in 0..3 {
-                    p.ata[i][j] += n[i] * n[j];
-                }
                 p.atb[i] += n[i] * d;
             }
             if let (Some(w), Some(ra)) = (rank_weight, p.rank_ata.as_mut()) {
-                let w = w.weight(anchor);
-                for i in 0..3 {
-                    for j in 0..3 {
-                        ra[i][j] += w * n[i] * n[j];
-                    }
-                }
+                add_outer(ra, n, w.weight(anchor));
             }
             if let (Some(w), Some((wata, watb))) = (proximity, p.weighted.as_mut()) {
                 let w = w.weight(anchor);
+                add_outer(wata, n, w);
                 for i in 0..3 {
-                    for j in 0..3 {
-                        wata[i][j] += w * n[i] * n[j];
-                    }
                     watb[i] += w * n[i] * d;
                 }
             }
             p.count += 1;
+        }
+        for m in [
+            Some(&mut p.ata),
+            p.rank_ata.as_mut(),
+            p.weighted.as_mut().map(|w| &mut w.0),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            mirror_upper(m);
         }
         p
     }
