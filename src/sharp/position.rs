@@ -437,20 +437,18 @@ struct Planes {
 /// m += w n nᵀ on and above the diagonal (the sums are symmetric; see
 /// [`mirror_upper`]).
 fn add_outer(m: &mut [[f64; 3]; 3], n: [f64; 3], w: f64) {
-    for i in 0..3 {
+    for (i, row) in m.iter_mut().enumerate() {
         let wn = w * n[i];
-        for j in i..3 {
-            m[i][j] += wn * n[j];
+        for (mij, nj) in row.iter_mut().zip(n).skip(i) {
+            *mij += wn * nj;
         }
     }
 }
 
 /// Copies the upper triangle of `m` below the diagonal.
 fn mirror_upper(m: &mut [[f64; 3]; 3]) {
-    for i in 0..3 {
-        for j in 0..i {
-            m[i][j] = m[j][i];
-        }
+    for (i, j) in [(1, 0), (2, 0), (2, 1)] {
+        m[i][j] = m[j][i];
     }
 }
 
