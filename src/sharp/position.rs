@@ -516,8 +516,8 @@ impl Planes {
                 }
             }
             add_outer(&mut p.ata, n, 1.0);
-            for i in 0..3 {
-                p.atb[i] += n[i] * d;
+            for (b, ni) in p.atb.iter_mut().zip(n) {
+                *b += ni * d;
             }
             if let (Some(w), Some(ra)) = (rank_weight, p.rank_ata.as_mut()) {
                 add_outer(ra, n, w.weight(anchor));
@@ -525,8 +525,8 @@ impl Planes {
             if let (Some(w), Some((wata, watb))) = (proximity, p.weighted.as_mut()) {
                 let w = w.weight(anchor);
                 add_outer(wata, n, w);
-                for i in 0..3 {
-                    watb[i] += w * n[i] * d;
+                for (b, ni) in watb.iter_mut().zip(n) {
+                    *b += w * ni * d;
                 }
             }
             p.count += 1;
