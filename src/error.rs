@@ -22,6 +22,9 @@ pub enum Error {
     Io { path: String, err: std::io::Error },
     /// Anything else (memory budget, internal limits).
     Other(String),
+    /// The caller asked the run to stop (a progress callback returned
+    /// `false`, Ctrl-C in Python). Exit code 130, as for SIGINT.
+    Interrupted(String),
 }
 
 /// The crate's result type.
@@ -49,6 +52,7 @@ impl Error {
         match self {
             Error::Input { .. } | Error::Usage(_) => 2,
             Error::Io { .. } | Error::Other(_) => 1,
+            Error::Interrupted(_) => 130,
         }
     }
 }
@@ -59,7 +63,7 @@ impl fmt::Display for Error {
             Error::Input { path, msg } => write!(f, "{path}: {msg}"),
             Error::Usage(msg) => write!(f, "{msg}"),
             Error::Io { path, err } => write!(f, "{path}: {err}"),
-            Error::Other(msg) => write!(f, "{msg}"),
+            Error::Other(msg) | Error::Interrupted(msg) => write!(f, "{msg}"),
         }
     }
 }

@@ -2,21 +2,14 @@
 
 use super::{GradArgs, InputArgs, ProgressArgs, SharpEdgeArgs};
 use clap::{Args, ValueEnum};
-use crease::grad::{GradParams, GradientMode};
 use crease::mesh::sharp_edges::{
-    check_edges_path, compare_graph, write_edges, BackgroundFinder, SharpEdgeFinder,
-    SharpEdgeParams, SharpGraph, SurfaceScorer, TeeSink, TruthComparison, VoxelFrame,
-    DEFAULT_MEMORY_BUDGET,
+    check_edges_path, compare_graph, write_edges, SharpEdgeParams, SharpGraph, SurfaceScorer,
+    TeeSink, TruthComparison, VoxelFrame, DEFAULT_MEMORY_BUDGET,
 };
-use crease::mesh::MeshSink;
-use crease::mesh::{create_writer_with, RepairParams, WriterOptions};
+use crease::mesh::{MeshSink, RepairParams};
 use crease::output::AtomicFile;
-use crease::pipeline::{extract, ExtractParams, ExtractReport, Method};
-use crease::sharp::corners::CornerParams;
-use crease::sharp::select::SelectParams;
 use crease::sharp::{PlaneOffset, PositionParams};
-use crease::volume::VolumeInfo;
-use crease::{Error, Result};
+use crease::{Error, ExtractReport, Extractor, Input, Method, Result};
 use serde_json::json;
 use std::io::Write;
 use std::path::PathBuf;
@@ -157,71 +150,43 @@ pub fn run(args: ExtractArgs) -> Result<()> {
     for path in [&args.report, &args.edges].into_iter().flatten() {
         crease::output::check_destination(path)?;
     }
-    let params = build_params(&args)?;
+    let extractor = build_extractor(&args)?;
     let edge_params = edge_params(&args)?;
     if let Some(p) = &args.preview {
         super::render::check_preview(&args.output, p)?;
     }
-    let mut src = args.input.open()?;
+    // Opened once (stdin can be read only once); the isovalue is resolved.
+    let src = args.input.open()?;
     let info = src.info().clone();
+    let input = Input::source(src);
     let frame = VoxelFrame::new(info.grid.origin, info.grid.spacing).ok();
     let truth = args
         .sharp
         .read_truth(frame, "the volume's spacing is not positive")?;
-    let mut grad_src = match &args.gradients {
-        Some(g) => Some(crease::volume::open(g, &Default::default())?),
-        None => None,
+    let extractor = match edge_params {
+        Some(p) => extractor.sharp_edges(p),
+        None => extractor,
     };
-    let writer_options = WriterOptions {
-        name: solid_name(&args.input.input),
-        temp_dir: args.temp_dir.clone(),
-    };
-    let mut sink = create_writer_with(&args.output, &writer_options)?;
-    let windows = crease::pipeline::memory_plan(&info.grid, &params).windows_bytes;
-    // FINDSHARP runs on its own thread while the final pass writes the mesh.
-    let mut finder = edge_params
-        .map(|p| {
-            SharpEdgeFinder::new(SharpEdgeParams {
-                memory_budget: edge_budget(p.memory_budget, params.memory_limit, windows),
-                threads: params.threads,
-                ..p
-            })
-            .and_then(BackgroundFinder::spawn)
-        })
-        .transpose()?;
+    let mut sink = crease::api::file_sink(&args.output, &input.name(), args.temp_dir.clone())?;
     // The surface score sees every vertex and triangle as they are written.
     let mut scorer = truth
         .as_ref()
         .map(|t| SurfaceScorer::new(t, DEFAULT_MEMORY_BUDGET / 2, args.temp_dir.clone()));
     let mut tee;
-    let mut tee2;
-    let out: &mut dyn MeshSink = match finder.as_mut() {
-        Some(f) => {
-            tee = TeeSink::new(sink.as_mut(), f);
+    let out: &mut dyn MeshSink = match scorer.as_mut() {
+        Some(s) => {
+            tee = TeeSink::new(sink.as_mut(), s);
             &mut tee
         }
         None => sink.as_mut(),
     };
-    let out: &mut dyn MeshSink = match scorer.as_mut() {
-        Some(s) => {
-            tee2 = TeeSink::new(out, s);
-            &mut tee2
-        }
-        None => out,
-    };
-    let report = extract(
-        src.as_mut(),
-        grad_src
-            .as_deref_mut()
-            .map(|g| g as &mut dyn crease::volume::SliceSource),
-        &params,
-        out,
-    )?;
-    let graph = finder.as_mut().and_then(BackgroundFinder::take_graph);
-    if let (Some(path), Some(g)) = (&args.edges, &graph) {
+    let mut run = extractor.to_sink(input, out)?;
+    run.output = Some(args.output.clone());
+    let graph = run.sharp_graph.as_ref();
+    if let (Some(path), Some(g)) = (&args.edges, graph) {
         write_edges(path, g)?;
     }
-    let comparison = match (&truth, &graph) {
+    let comparison = match (&truth, graph) {
         (Some(t), Some(g)) => {
             let mut c = compare_graph(g, t);
             c.surface = scorer.as_ref().map(SurfaceScorer::score);
@@ -230,12 +195,13 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         _ => None,
     };
     // The non-paper figure beside the paper's: 3-cycles of sharp edges cut.
-    let cut = graph.as_ref().filter(|g| g.selective).map(|g| {
+    let cut = graph.filter(|g| g.selective).map(|g| {
         let c = g.with_triangles_cut();
         let error = truth.as_ref().map(|t| compare_graph(&c, t).degree_error);
         (c, error)
     });
     let quiet = args.progress.quiet;
+    let report = &run.report;
     if report.mesh.triangles == 0 && !quiet {
         let why = if report.mesh.active_cubes > 0 {
             "the isosurface only touches the grid boundary (no grid edge inside the volume crosses it)"
@@ -244,13 +210,14 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         };
         eprintln!(
             "crease: {why} at isovalue {} in {} (data range {}): wrote an empty mesh",
-            params.iso,
-            info.path,
-            range_text(&report)
+            run.isovalue,
+            run.input.path,
+            range_text(report)
         );
     }
     if let Some(path) = &args.report {
-        let sharp = graph.as_ref().map(|g| {
+        let mut value = run.report_json();
+        if let Some(g) = graph {
             let mut v = g.report_json(comparison.as_ref());
             if let Some((c, error)) = &cut {
                 v["cut_triangles"] = json!({
@@ -260,46 +227,21 @@ pub fn run(args: ExtractArgs) -> Result<()> {
                     "degree_error": error,
                 });
             }
-            v
-        });
-        write_report(path, &info, &params, &args, &report, graph.as_ref(), sharp)?;
+            value["sharp_graph"] = v;
+        }
+        write_json(path, &value)?;
     }
     if !quiet {
-        print_summary(&args, &report);
-        if let Some(g) = &graph {
+        print_summary(&args, report);
+        if let Some(g) = graph {
             print_graph_summary(&args, g, comparison.as_ref(), cut.as_ref());
         }
     }
     if let Some(p) = &args.preview {
-        let edges = graph.as_ref().filter(|_| args.edges.is_some());
+        let edges = graph.filter(|_| args.edges.is_some());
         super::render::preview(&args.output, edges, p, args.temp_dir.clone(), quiet)?;
     }
     Ok(())
-}
-
-/// The sharp-edge table's budget. It fills during the final pass, after pass
-/// 1's sliding windows (`windows` bytes) are freed, so it gets half their size
-/// (the table's own overheads and the final pass take the other half): the
-/// run's peak stays at pass 1's. Never more than its own default nor less than
-/// 16 MiB; with an explicit memory limit, also at most half of what the fixed
-/// part leaves.
-fn edge_budget(default: u64, limit: Option<u64>, windows: u64) -> u64 {
-    let floor = 16u64 << 20;
-    let mut b = default.min(windows / 2).max(floor);
-    if let Some(l) = limit {
-        b = b.min((l.saturating_sub(crease::pipeline::BASE_MEMORY_BYTES) / 2).max(floor));
-    }
-    b
-}
-
-/// The solid's name for mesh headers (`.stl`): the input's file stem without
-/// a `.raw` left by `.raw.zst`/`.raw.gz`; `None` for stdin.
-fn solid_name(input: &str) -> Option<String> {
-    if input == "-" {
-        return None;
-    }
-    let stem = std::path::Path::new(input).file_stem()?.to_string_lossy();
-    Some(stem.strip_suffix(".raw").unwrap_or(&stem).to_string())
 }
 
 /// FINDSHARP's parameters, checked before the long run; `None` when nothing
@@ -321,52 +263,50 @@ fn range_text(r: &ExtractReport) -> String {
     }
 }
 
-fn build_params(args: &ExtractArgs) -> Result<ExtractParams> {
-    let iso = resolve_iso(args.iso.as_deref(), &args.input, args.progress.quiet)?;
-    let (grad, paper) = (args.grad.params()?, args.paper);
-    Ok(ExtractParams {
-        iso,
-        method: match args.method {
+/// The library's [`Extractor`] with every option of the command line.
+fn build_extractor(args: &ExtractArgs) -> Result<Extractor> {
+    let mut x = Extractor::new()
+        .method(match args.method {
             MethodArg::Mergesharp => Method::Mergesharp,
             MethodArg::Dc => Method::Dc,
             MethodArg::Mc => Method::Mc,
-        },
-        grad: GradParams {
-            world_window: grad.world_window && !paper,
-            ..grad
-        },
-        position: PositionParams {
-            sv_threshold: if paper { 0.1 } else { args.sv_threshold },
+        })
+        .grad_params(args.grad.params()?)
+        .position_params(PositionParams {
+            sv_threshold: args.sv_threshold,
             merge_subgrid: args.merge_subgrid,
             far_dist: args.far_dist,
             plane_offset: match args.plane_offset {
-                _ if paper => PlaneOffset::Vertex,
                 PlaneOffsetArg::Crossing => PlaneOffset::Crossing,
                 PlaneOffsetArg::Vertex => PlaneOffset::Vertex,
             },
-            smooth_radius: if paper { 0.0 } else { args.smooth_radius },
-            rank_radius: if paper { 0.0 } else { args.rank_radius },
+            smooth_radius: args.smooth_radius,
+            rank_radius: args.rank_radius,
             ..PositionParams::default()
-        },
-        select: SelectParams {
-            max_linf: (0.5 + args.far_dist) as f32,
-            corners: CornerParams {
-                enabled: !args.no_corner_completion && !paper,
-                ..CornerParams::default()
-            },
-            ..SelectParams::default()
-        },
-        merge: !args.no_merge,
-        repairs: RepairParams {
-            folds: !args.no_fold_removal && !paper,
-            pockets: !args.no_pockets && !paper,
-            cap_flips: !args.no_cap_flips && !paper,
-        },
-        threads: args.progress.threads(),
-        temp_dir: args.temp_dir.clone(),
-        progress: args.progress.mode(),
-        memory_limit: args.memory_limit,
-    })
+        })
+        .corner_completion(!args.no_corner_completion)
+        .merge(!args.no_merge)
+        .repairs(RepairParams {
+            folds: !args.no_fold_removal,
+            pockets: !args.no_pockets,
+            cap_flips: !args.no_cap_flips,
+        })
+        .threads(args.progress.threads())
+        .progress_display(args.progress.mode());
+    if args.paper {
+        x = x.paper();
+    }
+    if let Some(d) = &args.temp_dir {
+        x = x.temp_dir(d);
+    }
+    if let Some(m) = args.memory_limit {
+        x = x.memory_limit(m);
+    }
+    if let Some(g) = &args.gradients {
+        x = x.gradient_file(g);
+    }
+    let iso = resolve_iso(args.iso.as_deref(), &args.input, args.progress.quiet)?;
+    Ok(x.iso(iso))
 }
 
 /// The isovalue: a number, or `auto` (the default when `text` is `None`) = ISO50
@@ -414,58 +354,10 @@ fn iso50(input: &InputArgs, what: &str, quiet: bool) -> Result<f32> {
     Ok(iso)
 }
 
-fn write_report(
-    path: &PathBuf,
-    info: &VolumeInfo,
-    params: &ExtractParams,
-    args: &ExtractArgs,
-    r: &ExtractReport,
-    graph: Option<&SharpGraph>,
-    sharp: Option<serde_json::Value>,
-) -> Result<()> {
-    let g = &info.grid;
-    let mut mesh = serde_json::to_value(r.mesh).map_err(|e| Error::Other(e.to_string()))?;
-    if let Some(graph) = graph {
-        mesh["non_manifold_edges"] = graph.mesh.non_manifold_edges.into();
-    }
-    let value = json!({
-        "input": {"path": info.path, "dims": g.dims, "spacing": g.spacing, "origin": g.origin,
-                  "dtype": info.dtype.name(), "format": info.format},
-        "output": args.output.display().to_string(),
-        "isovalue": params.iso,
-        "method": params.method,
-        "gradient": match (&args.gradients, params.grad.mode) {
-            (Some(_), _) => "file",
-            (None, GradientMode::Reliable) => "reliable",
-            (None, GradientMode::Central) => "central",
-        },
-        "gradient_file": args.gradients,
-        "parameters": {
-            "gradient": params.grad,
-            "position": params.position,
-            "select": params.select,
-            "merge": params.merge,
-            "repairs": params.repairs,
-            "threads": params.threads,
-        },
-        "gradients": r.gradients,
-        "mesh": mesh,
-        "sharp_graph": sharp,
-        "selection": r.selection,
-        "nan_voxels": r.nan_voxels,
-        "data_range": [r.data_min, r.data_max],
-        "timings_s": r.timings_s,
-        "chunk_store_bytes": r.chunk_store_bytes,
-        "sharp_table_entries": r.sharp_table_entries,
-        "memory": {
-            "limit_bytes": r.memory_limit_bytes,
-            "windows_bytes": r.window_bytes,
-        },
-        "peak_rss_bytes": crease::sysinfo::peak_rss_bytes(),
-        "peak_rss_by_stage_bytes": r.peak_rss_after,
-    });
+/// Writes `value` as pretty JSON, atomically.
+fn write_json(path: &PathBuf, value: &serde_json::Value) -> Result<()> {
     let mut f = AtomicFile::create(path)?;
-    let text = serde_json::to_string_pretty(&value).map_err(|e| Error::Other(e.to_string()))?;
+    let text = serde_json::to_string_pretty(value).map_err(|e| Error::Other(e.to_string()))?;
     f.write_all(text.as_bytes())
         .map_err(|e| Error::io(path, e))?;
     f.write_all(b"\n").map_err(|e| Error::io(path, e))?;
