@@ -119,7 +119,7 @@ pub const FACE_EDGES: [[u8; 4]; 6] = [
 /// The face across which a face is shared with the neighbouring cube (x=0 ↔ x=1 ...).
 pub const OPPOSITE_FACE: [u8; 6] = [1, 0, 3, 2, 5, 4];
 
-/// Marker for "no patch" in [`Patches::edge_patch`].
+/// Marker for "no patch" in `Patches::edge_patch`.
 pub const NO_PATCH: u8 = u8::MAX;
 
 /// The largest number of patches any cube case has (checked by a test).

@@ -24,7 +24,7 @@
 //! offset fits (up to 715 million triangles), Int64 beyond.
 //!
 //! The sharp-edge `.vtp` of [`super::sharp_edges`] uses the same layout
-//! helpers ([`header`], [`block_header`], [`FOOTER`]) with `Lines` cells.
+//! helpers (`header`, `block_header`, `FOOTER`) with `Lines` cells.
 
 use super::scratch::Spool;
 use super::{MeshFile, MeshSink};

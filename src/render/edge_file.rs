@@ -5,7 +5,7 @@
 //! The vertex part goes through [`PlyReader`], which leaves its reader exactly
 //! at the first byte after the last element it read; the edge element is then
 //! decoded here, record by record (ASCII or binary of either byte order). The
-//! vertex positions go to a [`VertexStore`] on disk (a memory-mapped temporary
+//! vertex positions go to a `VertexStore` on disk (a memory-mapped temporary
 //! file), so memory does not grow with the number of edges or vertices.
 //! Supported element orders: `vertex`, `edge` or `vertex`, `face`, `edge`
 //! (anything before `vertex` is skipped).

@@ -17,7 +17,7 @@
 //! spacing. The isotropic Gaussian is rotation invariant, so the blurred box is
 //! exact in any orientation (products of erf differences in the box frame);
 //! cylinders and flanges are exact along their axis and accurate to 1e-9 across it;
-//! the octahedron to 1e-9 (see [`blur`](self::blur) for how, and the tests for the
+//! the octahedron to 1e-9 (see the `blur` module for how, and the tests for the
 //! measured errors against brute-force convolutions). On flat faces the level
 //! set f = (BG + MAT)/2 is the true surface, which makes that the isovalue.
 //!
