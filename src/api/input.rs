@@ -424,10 +424,12 @@ impl<T: Sample> SliceSource for ArraySource<'_, T> {
             }
             if v.finite_only {
                 if let Some(x) = row.iter().position(|s| !s.is_finite()) {
+                    let z = self.z;
                     return Err(Error::Usage(format!(
-                        "array: sample (x, y, z) = ({x}, {y}, {}) is {}: the volume must be \
-                         finite (replace NaN and infinities first, e.g. numpy.nan_to_num)",
-                        self.z, row[x]
+                        "array: the sample at x = {x}, y = {y}, z = {z} (numpy index [{z}, {y}, {x}]) \
+                         is {}: the volume must be finite (replace NaN and infinities first, \
+                         e.g. numpy.nan_to_num)",
+                        row[x]
                     )));
                 }
             }
@@ -546,6 +548,9 @@ mod tests {
         let mut s = ArraySource::new(v);
         s.next_slice(&mut [0f32; 4]).unwrap();
         let e = s.next_slice(&mut [0f32; 4]).unwrap_err().to_string();
-        assert!(e.contains("(1, 0, 1) is NaN"), "{e}");
+        assert!(
+            e.contains("x = 1, y = 0, z = 1 (numpy index [1, 0, 1]) is NaN"),
+            "{e}"
+        );
     }
 }
