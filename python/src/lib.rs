@@ -13,8 +13,8 @@ use numpy::{
     PyReadonlyArray2, PyUntypedArray, PyUntypedArrayMethods,
 };
 use pyo3::exceptions::{
-    PyFileNotFoundError, PyKeyboardInterrupt, PyOSError, PyPermissionError, PyRuntimeError,
-    PyValueError,
+    PyFileNotFoundError, PyIsADirectoryError, PyKeyboardInterrupt, PyOSError, PyPermissionError,
+    PyRuntimeError, PyValueError,
 };
 use pyo3::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -27,6 +27,15 @@ use std::time::Duration;
 fn to_py(e: Error) -> PyErr {
     let msg = e.to_string();
     match &e {
+        // Output paths crease refuses up front (a missing folder, a folder
+        // given as the file) are usage errors on the command line, file
+        // errors here.
+        Error::Usage(m) if m.contains("cannot write the output: directory") => {
+            PyFileNotFoundError::new_err(msg)
+        }
+        Error::Usage(m) if m.ends_with("is a directory; give a file name for the output") => {
+            PyIsADirectoryError::new_err(msg)
+        }
         Error::Usage(_) => PyValueError::new_err(msg),
         Error::Input { path, msg: m } => {
             if path == "array" || path == "reader" {
@@ -471,7 +480,7 @@ fn sharp_edges<'py>(
             e => to_py(e),
         })?;
     let k = edges.len();
-    Ok(edges.into_flattened().into_pyarray(py).reshape([k, 2])?)
+    edges.into_flattened().into_pyarray(py).reshape([k, 2])
 }
 
 /// The native module.
