@@ -55,6 +55,7 @@
 //! tests that drive them one by one; their interfaces may change.
 
 pub mod api;
+#[doc(hidden)] // the binary's signal and out-of-memory handling, not API
 pub mod cleanup;
 pub mod dmc;
 pub mod error;
@@ -68,10 +69,14 @@ pub mod reach;
 pub mod render;
 pub mod sharp;
 pub mod synth;
+#[doc(hidden)] // peak RSS for the binary's reports, not API
 pub mod sysinfo;
 pub mod volume;
 mod workers;
 
 pub use api::{Extraction, Extractor, Input, Mesh, ProgressEvent, Sample, Stage, VolumeView};
 pub use error::{Error, Result};
+pub use grad::GradientMode;
 pub use pipeline::{ExtractReport, Method};
+pub use progress::ProgressMode;
+pub use volume::{Dtype, Endian};

@@ -137,11 +137,11 @@ fn run_detached<T: Send>(
     py: Python<'_>,
     extractor: Extractor,
     progress: Option<Py<PyAny>>,
-    job: impl FnOnce(&Extractor) -> crease::Result<T> + Send,
+    job: impl FnOnce(&mut Extractor) -> crease::Result<T> + Send,
 ) -> PyResult<T> {
     let stop = Arc::new(Stop::default());
     let s = Arc::clone(&stop);
-    let extractor = extractor.on_progress(move |e: ProgressEvent| {
+    let mut extractor = extractor.on_progress(move |e: ProgressEvent| {
         if s.flag.load(Ordering::SeqCst) {
             return false;
         }
@@ -156,7 +156,7 @@ fn run_detached<T: Send>(
     });
     let result = py.detach(|| {
         std::thread::scope(|scope| {
-            let worker = scope.spawn(|| job(&extractor));
+            let worker = scope.spawn(|| job(&mut extractor));
             while !worker.is_finished() {
                 std::thread::sleep(Duration::from_millis(50));
                 if let Err(e) = Python::attach(|py| py.check_signals()) {
@@ -251,16 +251,18 @@ fn extract_typed<'py, T: Element + crease::Sample>(
         opts.progress.as_ref().map(|p| p.clone_ref(py)),
         |x| {
             let input = Input::array(view);
-            let x =
-                match x.resolve_iso(&input)? {
-                    Some(_) => x,
-                    None => return Err(Error::Usage(
-                        "level=None asks for ISO50 (midway between the background and material \
-                     peaks of the histogram), but the volume's histogram has no two peaks: \
-                     pass level=VALUE"
+            // ISO50 once, here, so that the message can name `level`.
+            match x.resolve_iso(&input)? {
+                Some(v) => *x = std::mem::take(x).iso(v),
+                None => {
+                    return Err(Error::Usage(
+                        "level=None asks for ISO50 (midway between the background and \
+                         material peaks of the histogram), but the volume's histogram has no \
+                         two peaks: pass level=VALUE"
                             .into(),
-                    )),
-                };
+                    ))
+                }
+            }
             x.to_mesh(input)
         },
     )?;
@@ -396,12 +398,18 @@ fn extract_file<'py>(
                         .into(),
                 ));
             }
-            if level.is_none() && x.resolve_iso(&input)?.is_none() {
-                return Err(Error::input(
-                    &path,
-                    "level=None asks for ISO50 (midway between the background and material peaks \
-                 of the histogram), but the histogram has no two peaks: pass level=VALUE",
-                ));
+            if level.is_none() {
+                match x.resolve_iso(&input)? {
+                    Some(v) => *x = std::mem::take(x).iso(v),
+                    None => {
+                        return Err(Error::input(
+                            &path,
+                            "level=None asks for ISO50 (midway between the background and \
+                             material peaks of the histogram), but the histogram has no two \
+                             peaks: pass level=VALUE",
+                        ))
+                    }
+                }
             }
             match &out {
                 Some(o) => x.to_file(input, o).map(|r| (None, r)),

@@ -245,14 +245,16 @@ def test_copies_are_made_and_named_only_where_needed():
 
 
 def test_a_progress_callable_sees_every_stage_and_its_exception_stops_the_run(scan):
-    seen = {}
+    seen, calls = {}, {}
 
     def record(stage, done, total):
         seen[stage] = (done, total)
+        calls[stage] = calls.get(stage, 0) + 1
 
     crease.extract(scan["array"], progress=record)
     nz = scan["array"].shape[0]
     assert seen["histogram"] == (nz, nz) and seen["slices"] == (nz, nz)
+    assert calls["histogram"] == nz and calls["slices"] == nz  # one ISO50 pass
     assert seen["write"][0] == seen["write"][1] > 0
 
     class Stop(Exception):
