@@ -10,6 +10,8 @@
 //! # Ok::<(), crease::Error>(())
 //! ```
 
+#![warn(missing_docs)]
+
 mod input;
 mod mesh;
 
