@@ -153,7 +153,7 @@ def _progress_printer() -> Callable[[str, int, int], None]:
         now = time.monotonic()
         if now - last[0] >= 0.25 or done == total:
             last[0] = now
-            end = "\n" if done == total and stage == "write" else ""
+            end = "\n" if done == total else ""
             sys.stderr.write(f"\rcrease: {stage} {done}/{total}{end}")
             sys.stderr.flush()
 

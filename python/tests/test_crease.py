@@ -145,6 +145,23 @@ def test_save_and_sharp_edges_match_the_cli(scan, tmp_path):
         mesh.save(tmp_path / "no" / "such" / "dir" / "m.ply")
 
 
+def test_to_trimesh_is_a_closed_outward_mesh_with_the_classes(capsys):
+    """A box of 1000s: trimesh sees it watertight, consistently wound, with
+    positive volume (faces point outward) equal to the box's, and the sharp
+    classes as a vertex attribute. progress=True draws one line per stage."""
+    a = np.zeros((20, 20, 20), np.uint16)
+    a[5:15, 6:14, 4:16] = 1000  # 10 × 8 × 12 samples: a 10 × 8 × 12 box at ISO50
+    mesh = crease.extract(a, progress=True)
+    err = capsys.readouterr().err
+    assert "crease: slices 20/20\n" in err and "crease: write" in err
+    t = mesh.to_trimesh()
+    assert t.is_watertight and t.is_winding_consistent
+    assert t.volume == pytest.approx(10 * 8 * 12, rel=1e-6)
+    assert len(t.vertices) == len(mesh.vertices)
+    np.testing.assert_array_equal(t.vertex_attributes["sharp"], mesh.sharp)
+    assert (mesh.sharp == 2).sum() == 8
+
+
 def test_memmap_is_read_in_place(tmp_path):
     """Private (anonymous) memory stays far below the array's size while a
     memmap is meshed: it is read in place, not copied. Sampled in the
