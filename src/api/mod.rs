@@ -667,3 +667,84 @@ impl MeshSink for WatchedSink<'_, '_> {
         self.inner.finish()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::volume::{Dtype, Endian};
+
+    /// A box of 1000s with one-voxel ramps, `n`³ u16, x fastest.
+    fn box_volume(n: usize) -> Vec<u16> {
+        let c = (n as f32 - 1.0) / 2.0;
+        (0..n * n * n)
+            .map(|i| {
+                let p = [i % n, (i / n) % n, i / (n * n)].map(|v| (v as f32 - c).abs());
+                let d = (p[0] - c / 2.0).max(p[1] - c / 3.0).max(p[2] - c / 3.0);
+                (1000.0 * (0.5 - d).clamp(0.0, 1.0)) as u16
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_false_from_the_callback_stops_the_run_and_writes_nothing() {
+        let data = box_volume(16);
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("m.ply");
+        let x = Extractor::new().iso(500.0).on_progress(|e| e.done < 3);
+        let view = VolumeView::new(&data, [16; 3]).unwrap();
+        let err = x.to_file(Input::array(view), &out).unwrap_err();
+        assert!(matches!(err, Error::Interrupted(_)), "{err}");
+        assert_eq!(err.exit_code(), 130);
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
+
+    #[test]
+    fn reader_array_and_mesh_agree_and_a_short_reader_is_an_error() {
+        let data = box_volume(16);
+        let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let x = Extractor::new()
+            .iso(500.0)
+            .threads(2)
+            .spacing([1.0, 1.0, 1.5]);
+        let view = VolumeView::new(&data, [16; 3]).unwrap();
+        let (a, ra) = x.to_mesh(Input::array(view)).unwrap();
+        let r = Input::reader(&bytes[..], [16; 3], Dtype::U16, Endian::Little);
+        let (b, _) = x.to_mesh(r).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(ra.input.grid.spacing, [1.0, 1.0, 1.5]);
+        assert_eq!(ra.report.mesh.triangles as usize, a.triangles.len());
+        assert!(a.vertices.iter().any(|p| p[2] > 13.0)); // z spacing 1.5 applied
+        let short = Input::reader(
+            &bytes[..bytes.len() - 2],
+            [16; 3],
+            Dtype::U16,
+            Endian::Little,
+        );
+        let err = x.to_mesh(short).unwrap_err().to_string();
+        assert!(err.contains("truncated"), "{err}");
+        // A reader can be read only once: no ISO50.
+        let once = Input::reader(&bytes[..], [16; 3], Dtype::U16, Endian::Little);
+        let err = Extractor::new().to_mesh(once).unwrap_err().to_string();
+        assert!(err.contains("can be read only once"), "{err}");
+    }
+
+    #[test]
+    fn the_in_memory_mesh_is_the_file_and_iso50_is_found() {
+        let data = box_volume(14);
+        let dir = tempfile::tempdir().unwrap();
+        let view = VolumeView::new(&data, [14; 3]).unwrap();
+        let x = Extractor::new().sharp_edges(SharpEdgeParams::default());
+        let (mesh, run) = x.to_mesh(Input::array(view)).unwrap();
+        assert!(run.iso50);
+        assert!((run.isovalue - 500.0).abs() < 30.0, "{}", run.isovalue);
+        let graph = run.sharp_graph.as_ref().unwrap();
+        assert_eq!(graph_edges_as_mesh_ids(graph), mesh.sharp_edges().unwrap());
+        let a = dir.path().join("a.ply");
+        let b = dir.path().join("b.ply");
+        mesh.save(&a).unwrap();
+        let view = VolumeView::new(&data, [14; 3]).unwrap();
+        x.to_file(Input::array(view), &b).unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+        assert_eq!(run.report_json()["sharp_graph"]["edges"], graph.edges.len());
+    }
+}
