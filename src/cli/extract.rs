@@ -340,9 +340,8 @@ pub fn resolve_iso(text: Option<&str>, input: &InputArgs, quiet: bool) -> Result
 /// ISO50 of the input's histogram (as `crease info` prints it), printed on stderr
 /// unless `quiet`; `what` names the option in the error when there is none.
 fn iso50(input: &InputArgs, what: &str, quiet: bool) -> Result<f32> {
-    let mut src = input.open()?;
-    let stats = crease::volume::stats::scan(src.as_mut())?.summary();
-    let iso = stats.iso50.map(|v| v as f32).ok_or_else(|| {
+    let iso = Input::with_layout(&input.input, input.layout()).iso50()?;
+    let iso = iso.ok_or_else(|| {
         Error::input(
             &input.input,
             format!("{what}: the histogram has no two peaks (background and material) to put ISO50 between; give --iso VALUE"),
