@@ -162,6 +162,41 @@ def test_to_trimesh_is_a_closed_outward_mesh_with_the_classes(capsys):
     assert (mesh.sharp == 2).sum() == 8
 
 
+def test_to_pyvista_builds_polydata_cells(monkeypatch):
+    """to_pyvista's contract with PyVista: points, a flat [3, a, b, c, ...]
+    face array, sharp as point data. PyVista itself (with VTK, 100 MB) is not
+    in the test venv, so a stand-in module records what it is given."""
+    import types
+
+    class PolyData:
+        def __init__(self, points, faces):
+            self.points, self.faces, self.point_data = points, faces, {}
+
+    monkeypatch.setitem(sys.modules, "pyvista", types.SimpleNamespace(PolyData=PolyData))
+    mesh = crease.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], [[0, 1, 2], [1, 0, 3]],
+                       [1, 1, 0, 2])
+    p = mesh.to_pyvista()
+    np.testing.assert_array_equal(p.points, mesh.vertices)
+    assert p.faces.tolist() == [3, 0, 1, 2, 3, 1, 0, 3]
+    np.testing.assert_array_equal(p.point_data["sharp"], [1, 1, 0, 2])
+
+
+def test_meshes_made_by_hand_are_checked():
+    m = crease.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], [[0, 1, 2], [1, 0, 3]],
+                    [1, 1, 0, 0])
+    assert m.sharp_edges().tolist() == [[0, 1]]  # the right-angle fold, both ends sharp
+    assert m.sharp_edges(angle=100).tolist() == [[0, 1]]
+    assert m.sharp_edges(angle=80).tolist() == []
+    with pytest.raises(ValueError, match="angle"):
+        m.sharp_edges(angle=0)
+    with pytest.raises(ValueError, match="vertices must be"):
+        crease.Mesh(np.zeros((3, 2)), [[0, 1, 2]])
+    with pytest.raises(ValueError, match="one class per vertex"):
+        crease.Mesh(np.zeros((3, 3)), [[0, 1, 2]], [0, 0])
+    with pytest.raises(ValueError, match="uses vertex 7"):
+        crease.Mesh(np.zeros((3, 3)), [[0, 1, 7]]).sharp_edges()
+
+
 def test_memmap_is_read_in_place(tmp_path):
     """Private (anonymous) memory stays far below the array's size while a
     memmap is meshed: it is read in place, not copied. Sampled in the
