@@ -93,6 +93,7 @@ pub struct Extractor {
     params: ExtractParams,
     threads: usize,
     gradient_file: Option<String>,
+    pad_gradient_file: bool,
     sharp_edges: Option<SharpEdgeParams>,
     progress: Option<Mutex<Box<ProgressFn>>>,
 }
@@ -111,6 +112,7 @@ impl std::fmt::Debug for Extractor {
             .field("params", &self.params)
             .field("threads", &self.threads)
             .field("gradient_file", &self.gradient_file)
+            .field("pad_gradient_file", &self.pad_gradient_file)
             .field("sharp_edges", &self.sharp_edges)
             .field("progress", &self.progress.is_some())
             .finish()
@@ -130,6 +132,7 @@ impl Extractor {
             },
             threads: 0,
             gradient_file: None,
+            pad_gradient_file: false,
             sharp_edges: None,
             progress: None,
         }
@@ -175,6 +178,14 @@ impl Extractor {
         self
     }
 
+    /// Pad the gradient file with one sample of zero (rejected) gradients on
+    /// every side, to match an input padded by
+    /// [`PadSource`](crate::volume::pad::PadSource) (`crease extract --close`).
+    pub fn pad_gradient_file(mut self, pad: bool) -> Self {
+        self.pad_gradient_file = pad;
+        self
+    }
+
     /// Every RELIABLEGRAD parameter (`--mag-threshold`, `--agree-angle`, ...).
     pub fn grad_params(mut self, p: GradParams) -> Self {
         self.params.grad = p;
@@ -196,6 +207,14 @@ impl Extractor {
         self
     }
 
+    /// Sharp vertices neither selected nor merged go back to their cube's
+    /// crossing centroid as smooth vertices (default, as the authors' code
+    /// does); `false` is `--keep-unselected-sharp`.
+    pub fn unselected_to_centroid(mut self, on: bool) -> Self {
+        self.params.select.unselected_to_centroid = on;
+        self
+    }
+
     /// Select and merge sharp vertices (default); `false` is `--no-merge`.
     pub fn merge(mut self, merge: bool) -> Self {
         self.params.merge = merge;
@@ -208,7 +227,7 @@ impl Extractor {
         self
     }
 
-    /// The final pass's repairs (fold removal, pockets, cap flips).
+    /// The final pass's repairs (fold removal, pockets, cap flips, re-splits).
     pub fn repairs(mut self, r: RepairParams) -> Self {
         self.params.repairs = r;
         self
@@ -216,12 +235,14 @@ impl Extractor {
 
     /// The paper's method as published (`--paper`): planes extrapolated from
     /// their vertices, ScalarTest in index units, unweighted smooth points and
-    /// ranks, singular-value threshold 0.1, no corner completion and no
-    /// repairs. Sets those options; later calls may change them again.
+    /// ranks, singular-value threshold 0.1, smooth vertices as far out as any
+    /// (`smooth_far_dist` = `far_dist`), no corner completion and no repairs.
+    /// Sets those options; later calls may change them again.
     pub fn paper(mut self) -> Self {
         let p = &mut self.params;
         p.grad.world_window = false;
         p.position.sv_threshold = 0.1;
+        p.position.smooth_far_dist = p.position.far_dist;
         p.position.plane_offset = PlaneOffset::Vertex;
         p.position.smooth_radius = 0.0;
         p.position.rank_radius = 0.0;
@@ -230,6 +251,7 @@ impl Extractor {
             folds: false,
             pockets: false,
             cap_flips: false,
+            resplits: false,
         };
         self
     }
@@ -364,7 +386,14 @@ impl Extractor {
         crate::volume::bytes::check_spacing(info.grid.spacing)
             .map_err(|m| Error::input(&info.path, m))?;
         let mut grad_src = match &self.gradient_file {
-            Some(g) => Some(crate::volume::open(g, &Default::default())?),
+            Some(g) => {
+                let src = crate::volume::open(g, &Default::default())?;
+                Some(if self.pad_gradient_file {
+                    Box::new(crate::volume::pad::PadSource::new(src, 0.0)?)
+                } else {
+                    src
+                })
+            }
             None => None,
         };
         let windows = crate::pipeline::memory_plan(&info.grid, &params).windows_bytes;

@@ -68,10 +68,19 @@ pub struct ExtractArgs {
     /// Write the sharp-edge graph (SELECTIVEFINDSHARP): .ply, .obj, .vtk, .vtp or .line.
     #[arg(long)]
     pub edges: Option<PathBuf>,
+    /// Close the surface where it leaves the volume, as if the volume were padded with
+    /// background (one sample on every side; coordinates unchanged): the mesh is closed
+    /// and the cut's rim is a sharp edge. The background is the histogram's background
+    /// peak (below the isovalue; one extra pass over the input), or the value given as
+    /// --close=VALUE (needed for stdin).
+    #[arg(long, num_args = 0..=1, require_equals = true, value_name = "BACKGROUND")]
+    pub close: Option<Option<f32>>,
     /// At the end, draw the written .ply mesh (and the --edges, in red) to this
     /// PNG: iso view, 1024×768 (`crease render` offers other views and sizes).
     #[arg(long)]
     pub preview: Option<PathBuf>,
+    #[command(flatten)]
+    pub follow: super::follow::FollowArgs,
     #[command(flatten)]
     pub sharp: SharpEdgeArgs,
     /// Reuse gradients from `crease gradients` (or the authors' *.grad.nrrd files).
@@ -87,6 +96,11 @@ pub struct ExtractArgs {
     /// that no cube classed as a corner (MERGESHARP's selection as in the paper).
     #[arg(long)]
     pub no_corner_completion: bool,
+    /// Leave sharp vertices that are neither selected nor merged at their sharp
+    /// point and class (default: back to their cube's crossing centroid, as
+    /// smooth vertices, as the authors' code does).
+    #[arg(long)]
+    pub keep_unselected_sharp: bool,
     /// Keep both triangles of a zero-area fold left by merging (opposite
     /// orientations over the same three vertices).
     #[arg(long)]
@@ -97,11 +111,16 @@ pub struct ExtractArgs {
     /// Do not flip caps (160°+ triangles along a sharp edge) across their long edge.
     #[arg(long)]
     pub no_cap_flips: bool,
+    /// Keep a quad's diagonal even where merging made it a non-manifold edge
+    /// (default: split that quad along its other diagonal).
+    #[arg(long)]
+    pub no_resplits: bool,
     /// The paper's method as published: planes extrapolated from their vertices
     /// (--plane-offset vertex), ScalarTest in index units (--scalar-window index),
     /// unweighted smooth points and ranks (--smooth-radius 0 --rank-radius 0), the
-    /// singular-value threshold 0.1, no corner completion, no fold removal,
-    /// pockets or cap flips. Overrides those options.
+    /// singular-value threshold 0.1, smooth vertices as far out as any
+    /// (--smooth-far-dist = --far-dist), no corner completion, no fold removal,
+    /// pockets, cap flips or re-splits. Overrides those options.
     #[arg(long)]
     pub paper: bool,
     /// Singular values below this fraction of the largest count as zero.
@@ -114,6 +133,10 @@ pub struct ExtractArgs {
     /// fewer singular values, then falls back to the cube's edge-crossing centroid.
     #[arg(long, default_value_t = 2.0)]
     pub far_dist: f64,
+    /// A smooth vertex farther than this (voxels, L∞) outside its cube falls back
+    /// to the cube's edge-crossing centroid (--paper: --far-dist).
+    #[arg(long, default_value_t = 0.0)]
+    pub smooth_far_dist: f64,
     /// Where a gradient's plane passes: through its vertex's edge crossings
     /// (crossing), or the paper's extrapolation from the vertex (vertex).
     #[arg(long, value_enum, default_value = "crossing")]
@@ -147,16 +170,22 @@ pub struct ExtractArgs {
 
 /// Runs `crease extract`.
 pub fn run(args: ExtractArgs) -> Result<()> {
+    super::follow::check(&args.follow, args.iso.as_deref(), args.close)?;
     for path in [&args.report, &args.edges].into_iter().flatten() {
         crease::output::check_destination(path)?;
     }
-    let extractor = build_extractor(&args)?;
+    let (extractor, iso) = build_extractor(&args)?;
     let edge_params = edge_params(&args)?;
     if let Some(p) = &args.preview {
         super::render::check_preview(&args.output, p)?;
     }
-    // Opened once (stdin can be read only once); the isovalue is resolved.
-    let src = args.input.open()?;
+    // Opened once (stdin can be read only once), padded under --close.
+    let (src, probe) = super::close::wrap(
+        super::follow::open(&args.input, &args.follow)?,
+        args.close,
+        iso,
+        &args.input,
+    )?;
     let info = src.info().clone();
     let input = Input::source(src);
     let frame = VoxelFrame::new(info.grid.origin, info.grid.spacing).ok();
@@ -236,6 +265,7 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         if let Some(g) = graph {
             print_graph_summary(&args, g, comparison.as_ref(), cut.as_ref());
         }
+        super::close::hint(graph.map(|g| g.mesh.boundary_edges), probe);
     }
     if let Some(p) = &args.preview {
         let edges = graph.filter(|_| args.edges.is_some());
@@ -263,8 +293,9 @@ fn range_text(r: &ExtractReport) -> String {
     }
 }
 
-/// The library's [`Extractor`] with every option of the command line.
-fn build_extractor(args: &ExtractArgs) -> Result<Extractor> {
+/// The library's [`Extractor`] with every option of the command line, and
+/// the isovalue it was given.
+fn build_extractor(args: &ExtractArgs) -> Result<(Extractor, f32)> {
     let mut x = Extractor::new()
         .method(match args.method {
             MethodArg::Mergesharp => Method::Mergesharp,
@@ -276,6 +307,7 @@ fn build_extractor(args: &ExtractArgs) -> Result<Extractor> {
             sv_threshold: args.sv_threshold,
             merge_subgrid: args.merge_subgrid,
             far_dist: args.far_dist,
+            smooth_far_dist: args.smooth_far_dist,
             plane_offset: match args.plane_offset {
                 PlaneOffsetArg::Crossing => PlaneOffset::Crossing,
                 PlaneOffsetArg::Vertex => PlaneOffset::Vertex,
@@ -285,11 +317,13 @@ fn build_extractor(args: &ExtractArgs) -> Result<Extractor> {
             ..PositionParams::default()
         })
         .corner_completion(!args.no_corner_completion)
+        .unselected_to_centroid(!args.keep_unselected_sharp)
         .merge(!args.no_merge)
         .repairs(RepairParams {
             folds: !args.no_fold_removal,
             pockets: !args.no_pockets,
             cap_flips: !args.no_cap_flips,
+            resplits: !args.no_resplits,
         })
         .threads(args.progress.threads())
         .progress_display(args.progress.mode());
@@ -303,10 +337,11 @@ fn build_extractor(args: &ExtractArgs) -> Result<Extractor> {
         x = x.memory_limit(m);
     }
     if let Some(g) = &args.gradients {
-        x = x.gradient_file(g);
+        // Under --close the gradients are padded like the volume.
+        x = x.gradient_file(g).pad_gradient_file(args.close.is_some());
     }
     let iso = resolve_iso(args.iso.as_deref(), &args.input, args.progress.quiet)?;
-    Ok(x.iso(iso))
+    Ok((x.iso(iso), iso))
 }
 
 /// The isovalue: a number, or `auto` (the default when `text` is `None`) = ISO50

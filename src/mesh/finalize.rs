@@ -18,11 +18,13 @@
 
 use super::caps::{cap_apex, edge_key, Cap, CapFlips, CapSlab};
 use super::pockets::{PocketSlab, Pockets, REMOVED};
+use super::resplit::{self, ResplitSlab, SplitQuad};
 use super::scratch::ScratchFile;
 use super::{
     too_many_vertices, ChunkStore, MergeMap, MeshSink, QuadRecord, VertexRecord, MAX_VERTICES,
 };
 use crate::error::{Error, Result};
+use crate::geom::{cross, dot};
 use std::collections::{HashMap, VecDeque};
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 
@@ -57,6 +59,9 @@ pub struct FinalStats {
     /// fan) replaced by their base triangle (see `pockets.rs`); each removes two
     /// triangles.
     pub pockets_closed: u64,
+    /// Quads split along their other diagonal because merging made the first
+    /// a non-manifold edge (see `resplit.rs`).
+    pub resplits: u64,
 }
 
 /// How one quad splits into triangles, as corner indices 0..4 of the quad.
@@ -97,10 +102,17 @@ const SPLIT_13: [[usize; 3]; 2] = [[0, 1, 3], [1, 2, 3]];
 ///   0 ───── 1        ≤ 2 distinct: the quad has no area, no triangle.
 /// ```
 ///
-/// Diagonal rule for 4 distinct ids: if exactly one diagonal joins two sharp
-/// vertices (class ≥ 1), split along it, so the sharp feature becomes a mesh edge;
-/// otherwise split along the diagonal that maximises the smaller of the two
-/// triangles' minimum angles (world coordinates), 0–2 on a tie.
+/// Diagonal rule for 4 distinct ids: if exactly one diagonal gives a triangle
+/// that faces against the quad's vector area ½ (p₂ − p₀) × (p₃ − p₁) — a
+/// twisted quad, folded along that diagonal — split along the other; else if
+/// exactly one diagonal joins two sharp vertices (class ≥ 1), split along it,
+/// so the sharp feature becomes a mesh edge; otherwise split along the
+/// diagonal that maximises the smaller of the two triangles' minimum angles
+/// (world coordinates), 0–2 on a tie. (The vector area is the same for both
+/// splits, so it is the quad's own orientation. Sweep, 80 cases, seed 1:
+/// folded triangles 1035 → 894, spurious sharp length 5.9 → 5.2 %, degree
+/// error unchanged; giving the sharp diagonal precedence instead gave the
+/// same.)
 pub fn triangulate_quad(ids: [u64; 4], pos: &[[f32; 3]; 4], class: [u8; 4]) -> QuadSplit {
     let repeats = (0..4).filter(|&i| ids[i] == ids[(i + 1) % 4]).count();
     let opposite = ids[0] == ids[2] || ids[1] == ids[3];
@@ -120,6 +132,10 @@ pub fn triangulate_quad(ids: [u64; 4], pos: &[[f32; 3]; 4], class: [u8; 4]) -> Q
 
 /// The diagonal rule of [`triangulate_quad`] for a quad of 4 distinct vertices.
 fn choose_diagonal(pos: &[[f32; 3]; 4], class: [u8; 4]) -> [[usize; 3]; 2] {
+    let (folds02, folds13) = (folds_quad(&SPLIT_02, pos), folds_quad(&SPLIT_13, pos));
+    if folds02 != folds13 {
+        return if folds02 { SPLIT_13 } else { SPLIT_02 };
+    }
     let sharp02 = class[0] >= 1 && class[2] >= 1;
     let sharp13 = class[1] >= 1 && class[3] >= 1;
     if sharp02 != sharp13 {
@@ -138,16 +154,21 @@ fn choose_diagonal(pos: &[[f32; 3]; 4], class: [u8; 4]) -> [[usize; 3]; 2] {
     }
 }
 
+/// True if a triangle of `split` faces against the quad's vector area.
+fn folds_quad(split: &[[usize; 3]; 2], pos: &[[f32; 3]; 4]) -> bool {
+    let area = cross(sub(pos[2], pos[0]), sub(pos[3], pos[1]));
+    split.iter().any(|t| {
+        let normal = cross(sub(pos[t[1]], pos[t[0]]), sub(pos[t[2]], pos[t[0]]));
+        dot(normal, area) < 0.0
+    })
+}
+
 /// Smallest interior angle of triangle abc in radians (0 if degenerate).
 fn min_angle(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> f64 {
     let angle_at = |p: [f32; 3], q: [f32; 3], r: [f32; 3]| {
         let u = sub(q, p);
         let v = sub(r, p);
-        let cr = [
-            u[1] * v[2] - u[2] * v[1],
-            u[2] * v[0] - u[0] * v[2],
-            u[0] * v[1] - u[1] * v[0],
-        ];
+        let cr = cross(u, v);
         let s = dot(cr, cr).sqrt();
         if s == 0.0 {
             0.0
@@ -168,10 +189,6 @@ fn sub(a: [f32; 3], b: [f32; 3]) -> [f64; 3] {
     ]
 }
 
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
 /// Which repairs of the merged mesh the final pass makes; each can be turned
 /// off so that its effect can be measured, and all are off in `--paper` runs
 /// (the paper has none of them).
@@ -184,6 +201,9 @@ pub struct RepairParams {
     pub pockets: bool,
     /// Flip caps across their long edge (`caps.rs`).
     pub cap_flips: bool,
+    /// Split a quad along its other diagonal where merging made the first a
+    /// non-manifold edge (`resplit.rs`).
+    pub resplits: bool,
 }
 
 impl Default for RepairParams {
@@ -192,6 +212,7 @@ impl Default for RepairParams {
             folds: true,
             pockets: true,
             cap_flips: true,
+            resplits: true,
         }
     }
 }
@@ -202,6 +223,7 @@ impl RepairParams {
         folds: false,
         pockets: false,
         cap_flips: false,
+        resplits: false,
     };
 }
 
@@ -268,6 +290,14 @@ struct SlabTriangles {
     sharp_edges: Vec<(u64, usize)>,
     /// (merge target, triangle) for every target corner of every triangle.
     target_corners: Vec<(u32, usize)>,
+    /// Its quads split in two whose triangles touch a merge target.
+    split_quads: Vec<SplitQuad>,
+}
+
+impl ResplitSlab for SlabTriangles {
+    fn split_quads(&self) -> &[SplitQuad] {
+        &self.split_quads
+    }
 }
 
 impl PocketSlab for SlabTriangles {
@@ -530,9 +560,12 @@ impl BatchWriter<'_> {
             repairs.close_pockets(&zs, &mut self.pending);
         }
         if self.repairs.cap_flips {
-            repairs.flip_caps(zs, &mut self.pending, &self.written);
+            repairs.flip_caps(zs.clone(), &mut self.pending, &self.written);
         }
         let folds = self.repairs.folds;
+        if self.repairs.resplits {
+            self.stats.resplits += repairs.resplit(&zs, &mut self.pending, &self.written, folds);
+        }
         for _ in 0..ready {
             let Some(part) = self.pending.pop_front() else {
                 break;
@@ -631,6 +664,42 @@ impl Repairs<'_> {
     }
 }
 
+impl Repairs<'_> {
+    /// Decides and applies the re-splits of the quads in slabs `zs` (the front
+    /// of `pending`); returns how many were made.
+    fn resplit(
+        &mut self,
+        zs: &std::ops::RangeInclusive<usize>,
+        pending: &mut VecDeque<SlabTriangles>,
+        written: &VecDeque<SlabTriangles>,
+        folds: bool,
+    ) -> u64 {
+        fn as_dyn(p: &SlabTriangles) -> &dyn ResplitSlab {
+            p
+        }
+        let decided = {
+            let p: Vec<&dyn ResplitSlab> = pending.iter().map(as_dyn).collect();
+            let w: Vec<&dyn ResplitSlab> = written.iter().map(as_dyn).collect();
+            resplit::decide(zs, &p, &w, self.caps.busy(), folds)
+        };
+        for r in &decided {
+            let Some(part) = pending.iter_mut().find(|p| p.z == r.z) else {
+                continue;
+            };
+            for (k, new) in r.new.iter().enumerate() {
+                let i = r.first + k;
+                let (old, touches) = part.triangles[i];
+                part.triangles[i] = (*new, touches);
+                if touches {
+                    self.same.replace((r.z, i), old, *new);
+                }
+                self.caps.freeze((r.z, i));
+            }
+        }
+        decided.len() as u64
+    }
+}
+
 /// Filters slab `part`'s triangles in order and appends the survivors.
 fn write_slab_triangles(
     part: &SlabTriangles,
@@ -708,6 +777,13 @@ fn triangulate_one(
     let compact = ids.map(|id| (id - map.merged_below(id)) as u32);
     let target = ids.map(|id| map.is_target(id));
     let touches = target.iter().any(|&t| t);
+    if let (QuadSplit::Two(ts), true) = (&split, touches) {
+        out.split_quads.push(SplitQuad {
+            first: out.triangles.len(),
+            ids: compact,
+            along02: *ts == SPLIT_02,
+        });
+    }
     for t in tris {
         let index = out.triangles.len();
         out.triangles.push((t.map(|i| compact[i]), touches));
@@ -936,6 +1012,26 @@ mod tests {
         assert_eq!(
             triangulate_quad([0, 1, 2, 3], &p, [1, 1, 1, 1]),
             QuadSplit::Two(SPLIT_02)
+        );
+    }
+
+    #[test]
+    fn a_folding_diagonal_is_never_chosen() {
+        // A dart: corner 2 pushed in past diagonal 1-3, so triangle (1, 2, 3)
+        // faces against the quad. Even with 1 and 3 sharp, the split is 0-2.
+        let p = [[0., 0., 0.], [2., 0., 0.], [0.5, 0.5, 0.], [0., 2., 0.]];
+        for class in [[0; 4], [0, 1, 0, 1], [1, 1, 1, 1]] {
+            assert_eq!(
+                triangulate_quad([0, 1, 2, 3], &p, class),
+                QuadSplit::Two(SPLIT_02),
+                "{class:?}"
+            );
+        }
+        // The same dart numbered from corner 1 (the pushed corner is now 1): 1-3.
+        let q = [p[1], p[2], p[3], p[0]];
+        assert_eq!(
+            triangulate_quad([0, 1, 2, 3], &q, [1, 0, 1, 0]),
+            QuadSplit::Two(SPLIT_13)
         );
     }
 

@@ -11,10 +11,13 @@
 //! `f64` keep 24 bits of mantissa (relative error below 6e-8), far below CT noise.
 
 pub mod bytes;
+pub mod dicom;
 pub mod files;
+pub mod follow;
 pub mod metaimage;
 pub mod nrrd;
 pub mod open;
+pub mod pad;
 pub mod raw;
 pub mod sample;
 pub mod slicefiles;
@@ -252,4 +255,6 @@ pub struct RawLayout {
     pub spacing: Option<[f64; 3]>,
     /// `--header-bytes N`: bytes to skip before the first sample.
     pub header_bytes: Option<u64>,
+    /// `--series UID`: which DICOM series of a folder to read.
+    pub series: Option<String>,
 }
