@@ -372,8 +372,8 @@ fn extract_file<'py>(
         dims: dims.map(|(x, y, z)| [x, y, z]),
         dtype: parse_dtype(dtype.as_deref())?,
         endian,
-        spacing: None,
         header_bytes,
+        ..RawLayout::default()
     };
     let opts = Options {
         level,
