@@ -48,16 +48,6 @@ pub fn wrap(
     Ok((Box::new(PadSource::new(src, background)?), None))
 }
 
-/// A `--gradients` file, padded with zero (rejected) gradients under `--close`
-/// so that it matches the padded volume.
-pub fn wrap_gradients(src: Box<dyn SliceSource>, close: bool) -> Result<Box<dyn SliceSource>> {
-    if close {
-        Ok(Box::new(PadSource::new(src, 0.0)?))
-    } else {
-        Ok(src)
-    }
-}
-
 /// Says, on stderr, how open the mesh is at the volume's boundary and that
 /// `--close` closes it: the exact boundary-edge count when the sharp-edge pass
 /// counted them (`--report`, `--edges`, `--truth`), else the probe's count of
