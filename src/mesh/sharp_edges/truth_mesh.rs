@@ -364,6 +364,46 @@ impl TruthMesh {
 
     /// Distance (τ) from `p` (τ space) to the nearest triangle, and its index.
     pub fn nearest(&self, p: [f64; 3]) -> Option<(f64, usize)> {
+        let mut best: Option<(f64, usize)> = None;
+        self.search(p, |d, t| {
+            if best.is_none_or(|(b, bt)| d < b || (d == b && t < bt)) {
+                best = Some((d, t));
+            }
+        });
+        best
+    }
+
+    /// Signed distance (τ) from `p` (τ space) to the mesh, and the nearest
+    /// triangle: positive outside (on the side the outward normals point to),
+    /// negative inside. Where the nearest point is on an edge or a corner that
+    /// several triangles share (equally near, within rounding), the sign is
+    /// taken from the one whose plane `p` is farthest from, which is the
+    /// correct side at any edge, convex or concave, and at ordinary corners.
+    pub fn nearest_signed(&self, p: [f64; 3]) -> Option<(f64, usize)> {
+        // (distance, triangle, plane distance)
+        let mut best: Option<(f64, usize, f64)> = None;
+        self.search(p, |d, t| {
+            let h = dot(sub(p, self.tris[t][0]), self.normals[t]);
+            let tol = 1e-9 * d.max(1e-6);
+            best = match best {
+                None => Some((d, t, h)),
+                Some((b, _, _)) if d < b - tol => Some((d, t, h)),
+                Some((b, bt, bh)) if d <= b + tol => {
+                    if h.abs() > bh.abs() || (h.abs() == bh.abs() && t < bt) {
+                        Some((d.min(b), t, h))
+                    } else {
+                        Some((d.min(b), bt, bh))
+                    }
+                }
+                keep => keep,
+            };
+        });
+        best.map(|(d, t, h)| (if h < 0.0 { -d } else { d }, t))
+    }
+
+    /// Visits, with its distance, every triangle in rings of cells around `p`
+    /// until no triangle nearer than the nearest visited can remain.
+    fn search(&self, p: [f64; 3], mut visit: impl FnMut(f64, usize)) {
         let cell = self.cell;
         let c = [0, 1, 2].map(|d| {
             let k = ((p[d] - self.lo[d]) / cell).floor();
@@ -379,7 +419,7 @@ impl TruthMesh {
             .sum::<f64>()
             .sqrt();
         let max_ring = *self.dims.iter().max().unwrap_or(&1) as i64;
-        let mut best: Option<(f64, usize)> = None;
+        let mut best = f64::INFINITY;
         for r in 0..=max_ring {
             for z in c[2] - r..=c[2] + r {
                 for y in c[1] - r..=c[1] + r {
@@ -403,22 +443,18 @@ impl TruthMesh {
                         for &t in &self.cell_tris[s..e] {
                             let t = t as usize;
                             let d = point_triangle_distance(p, self.tris[t]);
-                            if best.is_none_or(|(b, bt)| d < b || (d == b && t < bt)) {
-                                best = Some((d, t));
-                            }
+                            best = best.min(d);
+                            visit(d, t);
                         }
                     }
                 }
             }
-            if let Some((b, _)) = best {
-                // Cells of ring r + 1 lie at least r cells from p's own (or
-                // its projection on the box, which is no farther from them).
-                if b <= outside.max(r as f64 * cell) {
-                    break;
-                }
+            // Cells of ring r + 1 lie at least r cells from p's own (or its
+            // projection on the box, which is no farther from them).
+            if best <= outside.max(r as f64 * cell) {
+                break;
             }
         }
-        best
     }
 
     /// The outward unit normal (τ space) of triangle `t`.
