@@ -4,6 +4,7 @@
 mod close;
 mod compare;
 mod demo;
+mod deviation;
 mod edges;
 mod extract;
 mod follow;
@@ -48,6 +49,9 @@ pub enum Command {
     Compare(compare::CompareArgs),
     /// Draw a PLY mesh and its sharp edges (red) to a PNG, headless (no GPU, no display).
     Render(render::RenderArgs),
+    /// Nominal/actual comparison: signed distance from each scan vertex to a CAD
+    /// mesh (optionally after a best-fit alignment), statistics, a coloured mesh.
+    Deviation(Box<deviation::DeviationArgs>),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
     Completions(shell::CompletionsArgs),
     /// Print the roff man page, or write one page per subcommand with --out DIR.
@@ -65,6 +69,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Demo(a) => demo::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Render(a) => render::run(a),
+        Command::Deviation(a) => deviation::run(*a),
         Command::Completions(a) => shell::completions(a),
         Command::Man(a) => shell::man(a),
     }

@@ -22,6 +22,7 @@
 
 mod caps;
 pub mod chunk;
+pub mod deviation;
 pub mod finalize;
 pub mod info;
 pub mod merge;
