@@ -5,7 +5,7 @@ mod common;
 
 use common::run;
 
-const SUBCOMMANDS: [&str; 10] = [
+const SUBCOMMANDS: [&str; 11] = [
     "synth",
     "info",
     "gradients",
@@ -14,6 +14,7 @@ const SUBCOMMANDS: [&str; 10] = [
     "demo",
     "compare",
     "render",
+    "deviation",
     "completions",
     "man",
 ];
