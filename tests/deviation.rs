@@ -226,6 +226,57 @@ fn a_synth_mesh_against_a_moved_copy_of_itself_aligns_back_to_zero() {
 }
 
 #[test]
+fn render_colours_the_scan_by_deviation_with_a_legend() {
+    let dir = tempfile::tempdir().unwrap();
+    let (nom, scan, png) = (
+        dir.path().join("box.obj"),
+        dir.path().join("scan.ply"),
+        dir.path().join("dev.png"),
+    );
+    box_obj(&nom);
+    patches_ply(&scan, 0.25);
+    let o = run(&[
+        "deviation",
+        s(&scan),
+        "--nominal",
+        s(&nom),
+        "--render",
+        s(&png),
+        "--view",
+        "z",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let (w, h) = (info.width as usize, info.height as usize);
+    let px = |x: usize, y: usize| {
+        let k = 3 * (y * w + x);
+        [buf[k], buf[k + 1], buf[k + 2]]
+    };
+    // Seen from +z the upper patch (+δ, outside) is in front: red in the
+    // picture's middle; the legend at the right runs from red to blue.
+    let red = |c: [u8; 3]| c[0] > 150 && c[1] < 80 && c[2] < 80;
+    let blue = |c: [u8; 3]| c[2] > 180 && c[0] < 80;
+    assert!(
+        red(px(w / 2 - w / 10, h / 2)),
+        "{:?}",
+        px(w / 2 - w / 10, h / 2)
+    );
+    let legend: Vec<_> = (0..h)
+        .flat_map(|y| (w - w / 6..w).map(move |x| (x, y)))
+        .collect();
+    assert!(legend.iter().any(|&(x, y)| blue(px(x, y))));
+    assert!(legend.iter().any(|&(x, y)| red(px(x, y))));
+    assert!(
+        legend.iter().any(|&(x, y)| px(x, y) == [0, 0, 0]),
+        "no label text"
+    );
+}
+
+#[test]
 fn bad_inputs_fail_cleanly_without_output() {
     let dir = tempfile::tempdir().unwrap();
     let (nom, scan, out) = (

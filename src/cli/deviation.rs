@@ -8,6 +8,7 @@ use crease::mesh::deviation::{align, AlignParams, Alignment, DeviationStats, Nom
 use crease::mesh::sharp_edges::MeshData;
 use crease::mesh::PlyReader;
 use crease::output::{check_destination, AtomicFile};
+use crease::render::{check_png_path, legend, render_tinted, RenderOptions, View};
 use crease::{Error, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -39,6 +40,17 @@ pub struct DeviationArgs {
     /// histogram, the alignment) as JSON.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Draw the (aligned) scan coloured by deviation, with a legend, to this
+    /// PNG (blue = inside the nominal, green = on it, red = outside).
+    #[arg(long, value_name = "PNG")]
+    pub render: Option<PathBuf>,
+    /// Colour scale of --render: ±RANGE [default: the larger of |5th| and
+    /// |95th| percentile].
+    #[arg(long)]
+    pub range: Option<f64>,
+    /// Viewing direction of --render (as for `crease render`).
+    #[arg(long, default_value = "iso", value_parser = View::parse, allow_hyphen_values = true)]
+    pub view: View,
     /// No summary on stderr.
     #[arg(short, long)]
     pub quiet: bool,
@@ -48,6 +60,16 @@ pub struct DeviationArgs {
 pub fn run(args: DeviationArgs) -> Result<()> {
     for p in [&args.output, &args.report].into_iter().flatten() {
         check_destination(p)?;
+    }
+    if let Some(p) = &args.render {
+        check_png_path(p)?;
+    }
+    if let Some(r) = args.range {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(crate::cli::usage(format!(
+                "--range must be positive, got {r}"
+            )));
+        }
     }
     let mesh = MeshData::read(&args.nominal)?;
     let nominal = Nominal::new(&mesh)
@@ -81,6 +103,27 @@ pub fn run(args: DeviationArgs) -> Result<()> {
             o.triangle(t)?;
         }
         o.file.commit()?;
+    }
+    if let Some(png) = &args.render {
+        let range = args.range.unwrap_or_else(|| {
+            let r = summary.p5.abs().max(summary.p95.abs());
+            if r > 0.0 {
+                r
+            } else {
+                summary.max_abs.max(f64::MIN_POSITIVE)
+            }
+        });
+        let opts = RenderOptions {
+            view: args.view,
+            ..RenderOptions::default()
+        };
+        let mut tint = |pos: [f32; 3]| -> Result<([f32; 3], u8)> {
+            let p = motion.apply(pos.map(f64::from));
+            let (d, _) = nominal.signed_distance(p);
+            Ok((p.map(|c| c as f32), legend::index_of(d, range)))
+        };
+        let (image, _) = render_tinted(&args.scan, &opts, &mut tint, range)?;
+        image.write_png(png)?;
     }
     if let Some(p) = &args.report {
         let value = serde_json::json!({

@@ -40,6 +40,7 @@
 
 pub mod camera;
 pub mod edge_file;
+pub mod legend;
 pub mod raster;
 pub mod shade;
 
@@ -248,7 +249,7 @@ pub fn render(
     let (w, h) = (opts.width as usize * s, opts.height as usize * s);
     let mut fb = Framebuffer::new(w, h, shade::BACKGROUND)?;
     let mut stats = RenderStats::default();
-    let camera = draw_mesh(mesh, opts, &mut fb, &mut stats)?;
+    let camera = draw_mesh(mesh, opts, &mut fb, &mut stats, None)?;
     if let Some(cam) = &camera {
         let mut lines = LinePainter::new(cam, opts);
         match (edges, edge_file.as_mut()) {
@@ -290,13 +291,45 @@ pub fn render_to_png(
     Ok(stats)
 }
 
+/// Per-vertex colouring for [`render_tinted`]: called once per vertex, in file
+/// order, with its position; returns the position to draw it at and its index
+/// in the [`legend::diverging`] colour map.
+pub type VertexTint<'a> = &'a mut dyn FnMut([f32; 3]) -> Result<([f32; 3], u8)>;
+
+/// Draws the PLY mesh at `mesh` with front faces coloured per vertex by
+/// `tint` (each triangle the colour of its corners' mean index, shaded), and
+/// a legend for the scale ±`range`.
+pub fn render_tinted(
+    mesh: &Path,
+    opts: &RenderOptions,
+    tint: VertexTint,
+    range: f64,
+) -> Result<(Image, RenderStats)> {
+    opts.validate()?;
+    let s = opts.supersample as usize;
+    let (w, h) = (opts.width as usize * s, opts.height as usize * s);
+    let mut fb = Framebuffer::new(w, h, shade::BACKGROUND)?;
+    let mut stats = RenderStats::default();
+    draw_mesh(mesh, opts, &mut fb, &mut stats, Some(tint))?;
+    let mut image = Image {
+        width: opts.width,
+        height: opts.height,
+        rgb: fb.resolve(s),
+    };
+    legend::draw_legend(&mut image, range);
+    Ok((image, stats))
+}
+
 /// The mesh pass: vertices to the spool and the extent, then every triangle into
 /// the framebuffer. Returns the camera (`None` for a mesh without vertices).
+/// With `tint`, vertices are moved and coloured by it (the index rides in the
+/// spool's flag byte).
 fn draw_mesh(
     path: &Path,
     opts: &RenderOptions,
     fb: &mut Framebuffer,
     stats: &mut RenderStats,
+    mut tint: Option<VertexTint>,
 ) -> Result<Option<Camera>> {
     let file = open_input(path, "mesh file")?;
     let mut ply = PlyReader::new(
@@ -307,8 +340,12 @@ fn draw_mesh(
     let mut extent = Extent::new(basis);
     let mut store = VertexStore::new(ply.n_vertices(), 0, opts.temp_dir.as_deref())?;
     while let Some(v) = ply.next_vertex()? {
-        extent.add(v.pos);
-        store.push(v.pos, v.sharp)?;
+        let (pos, flag) = match tint.as_mut() {
+            Some(f) => f(v.pos)?,
+            None => (v.pos, v.sharp),
+        };
+        extent.add(pos);
+        store.push(pos, flag)?;
     }
     store.seal()?;
     stats.vertices = extent.count();
@@ -318,8 +355,8 @@ fn draw_mesh(
     let shader = Shader::new(&basis);
     while let Some(t) = ply.next_triangle()? {
         stats.triangles += 1;
-        let p = t.map(|i| store.get(i).map(|(p, _)| p));
-        let [Some(a), Some(b), Some(c)] = p else {
+        let p = t.map(|i| store.get(i));
+        let [Some((a, fa)), Some((b, fb_)), Some((c, fc))] = p else {
             return Err(Error::input(
                 path,
                 format!(
@@ -329,10 +366,16 @@ fn draw_mesh(
             ));
         };
         let n = cross(sub(b, a), sub(c, a));
-        let Some((color, kind)) = shader.face(n) else {
+        let Some((mut color, kind)) = shader.face(n) else {
             stats.degenerate_triangles += 1;
             continue;
         };
+        if tint.is_some() && kind == SampleKind::Front {
+            let mean = (u32::from(fa) + u32::from(fb_) + u32::from(fc) + 1) / 3;
+            let base = legend::diverging(mean.min(255) as u8);
+            let k = f64::from(color[0]) / shade::FRONT[0];
+            color = base.map(|c| (f64::from(c) * k).round().clamp(0.0, 255.0) as u8);
+        }
         fb.triangle([a, b, c].map(|q| camera.project(q)), color, kind);
     }
     Ok(Some(camera))
