@@ -6,7 +6,7 @@
 //! "Constructing isosurfaces with sharp features from scalar data".
 //!
 //! Every stage streams: a volume is read as a sequence of z-slices
-//! ([`volume::SliceSource`]) through sliding windows ([`volume::SliceWindow`]), so
+//! ([`grid::SliceSource`]) through sliding windows ([`grid::SliceWindow`]), so
 //! memory does not grow with the number of slices.
 //!
 //! # The way in: [`Extractor`]
@@ -61,6 +61,7 @@ pub mod dmc;
 pub mod error;
 pub(crate) mod geom;
 pub mod grad;
+pub mod grid;
 pub mod mesh;
 pub mod output;
 pub mod pipeline;
@@ -77,6 +78,6 @@ mod workers;
 pub use api::{Extraction, Extractor, Input, Mesh, ProgressEvent, Sample, Stage, VolumeView};
 pub use error::{Error, Result};
 pub use grad::GradientMode;
+pub use grid::{Dtype, Endian};
 pub use pipeline::{ExtractReport, Method};
 pub use progress::ProgressMode;
-pub use volume::{Dtype, Endian};

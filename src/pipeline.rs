@@ -22,11 +22,11 @@
 use crate::dmc::{SlabDmc, SlabExtractor};
 use crate::error::{Error, Result};
 use crate::grad::{GradParams, GradStats, GradientStage};
+use crate::grid::{BitPlane, Grid, SliceSource, SliceWindow};
 use crate::mesh::{
     finalize_on, ChunkStore, FinalStats, MergeMap, MeshSink, QuadRecord, RepairParams, VertexRecord,
 };
 use crate::progress::{Progress, ProgressMode};
-use crate::reach::BitPlane;
 use crate::sharp::select::{
     cube_key, select, SelectParams, SelectStats, SharpCandidate, SharpVertexTable,
 };
@@ -35,7 +35,7 @@ use crate::sharp::{
     RowBits, SlicePlanes, VertexFacts,
 };
 use crate::volume::stats::{finite_range, FiniteRange};
-use crate::volume::{Grid, SliceSource, SliceWindow, VolumeWriter};
+use crate::volume::VolumeWriter;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::HashSet;

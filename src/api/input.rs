@@ -3,9 +3,10 @@
 //! [`SliceSource`].
 
 use crate::error::{Error, Result};
+use crate::grid::{Dtype, Endian, Grid, SliceSource, VolumeInfo};
 use crate::volume::bytes::volume_bytes;
 use crate::volume::sample::decode;
-use crate::volume::{Dtype, Endian, Grid, RawLayout, SliceSource, VolumeInfo};
+use crate::volume::RawLayout;
 use std::io::Read;
 
 /// A volume to extract from. Made by one of the constructors:

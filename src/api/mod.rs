@@ -20,13 +20,13 @@ pub use mesh::{graph_edges_as_mesh_ids, Mesh};
 
 use crate::error::{Error, Result};
 use crate::grad::{GradParams, GradientMode};
+use crate::grid::{SliceSource, VolumeInfo};
 use crate::mesh::sharp_edges::{BackgroundFinder, SharpEdgeFinder, SharpEdgeParams, SharpGraph};
 use crate::mesh::{create_writer_with, MeshSink, RepairParams, WriterOptions};
 use crate::pipeline::{ExtractParams, ExtractReport, Method};
 use crate::progress::ProgressMode;
 use crate::sharp::select::SelectParams;
 use crate::sharp::{PlaneOffset, PositionParams};
-use crate::volume::{SliceSource, VolumeInfo};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -432,7 +432,7 @@ impl Extractor {
                 &mut tracked,
                 grad_src
                     .as_deref_mut()
-                    .map(|g| g as &mut dyn crate::volume::SliceSource),
+                    .map(|g| g as &mut dyn crate::grid::SliceSource),
                 &params,
                 &mut watched,
             )?
@@ -700,7 +700,7 @@ impl MeshSink for WatchedSink<'_, '_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::volume::{Dtype, Endian};
+    use crate::grid::{Dtype, Endian};
 
     /// A box of 1000s with one-voxel ramps, `n`³ u16, x fastest.
     fn box_volume(n: usize) -> Vec<u16> {

@@ -51,8 +51,7 @@ pub use table::{
 };
 
 use crate::error::{Error, Result};
-use crate::reach::{active_cubes_row, BitPlane};
-use crate::volume::SliceWindow;
+use crate::grid::{active_cubes_row, BitPlane, SliceWindow};
 
 /// One DMC vertex: patch `patch` of the cube whose lowest corner is `cube`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]

@@ -14,7 +14,7 @@
 //! Every vertex of both has a nonzero gradient.
 
 use super::{GradParams, GradStats, GradientStage};
-use crate::volume::{Grid, SliceWindow};
+use crate::grid::{Grid, SliceWindow};
 use std::time::Instant;
 
 /// One z-slice of the benchmark field: 100·distance to a point outside the

@@ -13,7 +13,7 @@
 //!   cube:   planes = (2r+1) planes of (2r+1)²           row = 2r+1,   base = r·(2r+1) + r
 //! ```
 
-use crate::volume::SliceWindow;
+use crate::grid::SliceWindow;
 
 /// The scalar slices around one slice k, k−reach ..= k+reach, and the grid dims.
 pub(crate) struct Scalars<'a> {

@@ -89,7 +89,7 @@ mod tests;
 pub use stage::GradientStage;
 
 use crate::error::{Error, Result};
-use crate::volume::{Grid, SliceWindow};
+use crate::grid::{Grid, SliceWindow};
 use serde::Serialize;
 
 /// How gradients are computed: RELIABLEGRAD, or the paper's baseline.
@@ -304,20 +304,8 @@ impl GradStats {
     }
 }
 
-/// Whether this CPU runs the AVX2 builds of the two hot loops (AngleTest's
-/// row loop and ScalarTest's column passes). They are the same Rust code
-/// compiled for 4 lanes: IEEE operations are exact per lane and never fused,
-/// so results are bit-identical to the portable build.
-pub(crate) fn simd_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
+// Lives in `crate::grid` (the bit planes use it too); the old path stays.
+pub(crate) use crate::grid::simd_available;
 
 /// Computes gradient slice `z` into `out` (nx·ny entries, world units) from a
 /// window of scalar slices, and returns its counts.
@@ -332,7 +320,7 @@ pub fn gradient_slice(
     grid: &Grid,
     params: &GradParams,
     z: usize,
-    mask: Option<&crate::reach::BitPlane>,
+    mask: Option<&crate::grid::BitPlane>,
     threads: usize,
     out: &mut [[f32; 3]],
 ) -> Result<GradStats> {

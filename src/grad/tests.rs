@@ -5,7 +5,7 @@ use super::block::{Cube, Scalars};
 use super::central::central_at;
 use super::scalar_test::{scalar_test, scalar_test_brute, ScalarRule, ScalarScratch};
 use super::*;
-use crate::reach::BitPlane;
+use crate::grid::BitPlane;
 use proptest::prelude::*;
 
 /// A window holding every slice of the field `f(i, j, k)` on `grid`.

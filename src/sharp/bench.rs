@@ -5,7 +5,7 @@
 //! Timing (release): `cargo test --release --lib sharp::bench -- --ignored --nocapture`
 
 use super::*;
-use crate::volume::Grid;
+use crate::grid::Grid;
 use std::time::Instant;
 
 /// Logistic function.

@@ -4,7 +4,7 @@
 //! normals.
 //!
 //! In: scalars and (RELIABLEGRAD) gradients around a cube, read through the
-//! [`GridSamples`] trait, the [`Grid`](crate::volume::Grid) geometry, the
+//! [`GridSamples`] trait, the [`Grid`](crate::grid::Grid) geometry, the
 //! isovalue and [`PositionParams`]. Out: a [`CubeVertex`] per cube (world
 //! position, class, rank k, τ-space distance from the cube centre, edge
 //! direction, what fallback was used). Pure algorithms: no I/O, no threads; the
@@ -95,11 +95,8 @@ pub trait GridSamples {
     }
 }
 
-/// A gradient that gives a plane: finite and not (0,0,0) — what RELIABLEGRAD
-/// keeps and every consumer of gradients tests.
-pub fn usable_gradient(g: [f32; 3]) -> bool {
-    neighbourhood::usable(g)
-}
+// A gradient that gives a plane; it lives in `crate::grid`, below every stage.
+pub use crate::grid::usable_gradient;
 
 /// [`GridSamples::row_bits`] from the values [`GridSamples::row`] reads: the
 /// trait's default, and the fallback of sources whose planes do not apply.
@@ -128,9 +125,9 @@ pub fn row_bits_from_values<S: GridSamples + ?Sized>(
 #[derive(Clone, Copy, Debug)]
 pub struct SlicePlanes<'a> {
     /// Sample ≥ the isovalue (NaN is not).
-    pub above: &'a crate::reach::BitPlane,
+    pub above: &'a crate::grid::BitPlane,
     /// The gradient is usable.
-    pub usable: &'a crate::reach::BitPlane,
+    pub usable: &'a crate::grid::BitPlane,
 }
 
 impl SlicePlanes<'_> {

@@ -47,7 +47,7 @@
 use super::{subgrid_offsets, GradientSet, GridSamples, RowBits};
 use crate::dmc::CORNER_OFFSETS;
 use crate::error::{Error, Result};
-use crate::volume::Grid;
+use crate::grid::Grid;
 
 /// Largest accepted `merge_subgrid` (the buffers use a stride of 16 per axis).
 pub const MAX_MERGE_SUBGRID: usize = 16;
@@ -735,10 +735,9 @@ pub(super) fn is_below(s: f32, iso: f32) -> bool {
     s < iso || s.is_nan()
 }
 
-/// A gradient that gives a plane: finite and not (0,0,0).
-pub(crate) fn usable(g: [f32; 3]) -> bool {
-    g.iter().all(|c| c.is_finite()) && g.iter().any(|&c| c != 0.0)
-}
+/// A gradient that gives a plane: finite and not (0,0,0) (it lives in
+/// `crate::grid`, with the bit planes that test it a row at a time).
+pub(crate) use crate::grid::usable_gradient as usable;
 
 #[cfg(test)]
 mod tests {

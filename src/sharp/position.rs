@@ -40,7 +40,7 @@ use super::neighbourhood::{
 use super::{GradientSet, GridSamples, PlaneOffset, PositionParams};
 use crate::dmc::{CORNER_OFFSETS, EDGE_AXIS, EDGE_CORNERS};
 use crate::error::{Error, Result};
-use crate::volume::Grid;
+use crate::grid::Grid;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
 /// The class of a cube's vertex; the discriminant is the mesh's `sharp` flag.

@@ -3,7 +3,7 @@
 
 use super::GridSamples;
 use crate::error::{Error, Result};
-use crate::volume::Grid;
+use crate::grid::Grid;
 
 /// Scalars and world-space gradients of a whole (small) grid in memory, x
 /// fastest, then y, then z.

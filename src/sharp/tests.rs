@@ -1,7 +1,7 @@
 //! Unit tests of vertex positioning on small grids with exact analytic gradients.
 
 use super::*;
-use crate::volume::Grid;
+use crate::grid::Grid;
 
 /// A solid {x : nᵢ·x ≤ dᵢ for all i}: the field min_i (dᵢ − nᵢ·x) (≥ 0 inside,
 /// isovalue 0) and its exact gradient −n of the minimising piece.

@@ -1,7 +1,7 @@
 //! `crease synth`: CT-like test volumes whose sharp geometry is known exactly.
 //!
 //! In: a [`SynthSpec`] (shape, grid, placement, blur, noise, sample type).
-//! Out: a [`SynthVolume`], a [`SliceSource`](crate::volume::SliceSource) that
+//! Out: a [`SynthVolume`], a [`SliceSource`](crate::grid::SliceSource) that
 //! generates the volume slice after slice (nothing but the current slice in
 //! memory), and its [`GroundTruth`]: corners, sharp edges, expected degree counts
 //! of the sharp-edge graph (architecture §5) and the exact distance to the true
@@ -38,7 +38,7 @@ pub use truth::{ground_truth, Corner, ExpectedDegree, GroundTruth, SharpEdge};
 pub use volume::SynthVolume;
 
 use crate::error::{Error, Result};
-use crate::volume::{Dtype, Grid};
+use crate::grid::{Dtype, Grid};
 
 /// Everything `crease synth` can be asked for. `Default` is a 64³ axis-aligned
 /// box, unit spacing, blur 0.8 voxel, no noise, u16.

@@ -12,7 +12,7 @@ use super::blur::{Blurred, Rules, WINDOW};
 use super::geometry::{Geometry, Part};
 use super::SynthSpec;
 use crate::error::{Error, Result};
-use crate::volume::{Endian, Grid, SliceSource, VolumeInfo};
+use crate::grid::{Endian, Grid, SliceSource, VolumeInfo};
 use std::sync::Mutex;
 
 /// Rows per unit of work handed to a thread.

@@ -330,7 +330,7 @@ fn smooth(hist: &[u64], sigma: f64) -> Vec<f64> {
 }
 
 /// Reads every slice of `src` and accumulates its statistics.
-pub fn scan(src: &mut dyn crate::volume::SliceSource) -> crate::Result<VolumeStats> {
+pub fn scan(src: &mut dyn crate::grid::SliceSource) -> crate::Result<VolumeStats> {
     let info = src.info().clone();
     let mut stats = VolumeStats::new(info.dtype.is_integer());
     let mut slice = vec![0f32; info.grid.slice_len() * info.components];
@@ -358,7 +358,7 @@ pub struct FiniteRange {
 /// lanes, branch-free), in an AVX2 build where the CPU has it.
 pub fn finite_range(values: &[f32]) -> FiniteRange {
     #[cfg(target_arch = "x86_64")]
-    if crate::grad::simd_available() {
+    if crate::grid::simd_available() {
         // SAFETY: the CPU supports AVX2, the one requirement of the function.
         return unsafe { finite_range_avx2(values) };
     }

@@ -17,8 +17,8 @@
 //!   ring slot:        2   3   4   0   1       slot = z mod capacity
 //! ```
 
+use super::SliceSource;
 use crate::error::Result;
-use crate::volume::SliceSource;
 use std::ops::Range;
 
 /// A ring buffer holding up to `capacity` consecutive z-slices of a volume.
