@@ -30,7 +30,7 @@
 //! table (a few entries per voxel of feature length), deterministic, and
 //! independent of the order candidates were gathered in.
 
-use super::select::{cube_key, SharpCandidate};
+use super::candidate::{cube_key, SharpCandidate};
 use nalgebra::{Matrix3, Vector3};
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};

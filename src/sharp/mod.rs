@@ -24,6 +24,7 @@
 //! Only the routines of the paper's first MERGESHARP step live here; selection
 //! and merging of sharp vertices are separate stages.
 
+mod candidate;
 pub mod corners;
 mod neighbourhood;
 mod position;

@@ -22,29 +22,12 @@
 //!   vertices become a triangle of the mesh, and if that triangle has an angle
 //!   above `max_triangle_angle_deg` it is (nearly) zero-area.
 
+// The candidate and its cube key live in `candidate.rs`, below both this
+// file and `corners.rs` (which used to import them from here, while this file
+// imports corner completion from there); re-exported at their old path.
+pub use super::candidate::{cube_key, SharpCandidate};
 use super::corners::{complete_corners, CornerParams};
 use std::collections::{HashMap, HashSet};
-
-/// A cube's sharp vertex, as the selection needs it.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SharpCandidate {
-    /// Global id of the cube's (single) vertex.
-    pub vertex: u64,
-    /// Cube index (its lowest corner).
-    pub cube: [u32; 3],
-    /// True for a corner (3 large singular values), false for an edge (2).
-    pub corner: bool,
-    /// τ-space L∞ distance of the point from the cube centre.
-    pub linf: f32,
-    /// The point in unit-grid (τ-space) coordinates.
-    pub unit_pos: [f32; 3],
-    /// For an edge: the edge's unit direction in τ-space; 0 for a corner.
-    pub edge_dir: [f32; 3],
-    /// The centroid of the cube's bipolar-edge crossings (τ-space): where the
-    /// vertex goes if it is neither selected nor merged (see
-    /// [`Selection::unselected`]).
-    pub centroid: [f32; 3],
-}
 
 /// Every sharp candidate of the volume, gathered slab by slab.
 #[derive(Clone, Debug, Default)]
@@ -173,12 +156,6 @@ pub struct Selection {
     /// (τ-space), in cube order: to be written there as smooth vertices when
     /// [`SelectParams::unselected_to_centroid`] (else empty).
     pub unselected: Vec<(u64, [f32; 3])>,
-}
-
-/// Linear key of a cube in a grid of `dims` vertices.
-pub fn cube_key(cube: [u32; 3], dims: [usize; 3]) -> u64 {
-    let (nx, ny) = (dims[0] as u64, dims[1] as u64);
-    cube[0] as u64 + nx * (cube[1] as u64 + ny * cube[2] as u64)
 }
 
 fn linf_cubes(a: [u32; 3], b: [u32; 3]) -> u32 {
