@@ -53,6 +53,30 @@
 //!
 //! The other modules are the pipeline's stages, public for the tools and
 //! tests that drive them one by one; their interfaces may change.
+//!
+//! # Layers
+//!
+//! Imports run one way, down this list; no module imports from one above it:
+//!
+//! ```text
+//! error, geom, output   helpers
+//! grid                  the types every stage shares: Grid, SliceSource,
+//!                       VolumeInfo, Dtype, SliceWindow, BitPlane
+//! volume                the format readers and writers
+//! grad                  RELIABLEGRAD
+//! dmc                   Dual Marching Cubes
+//! sharp                 vertex positions, corner completion, selection
+//! synth                 test volumes and their ground truth
+//! mesh                  chunk store, final pass, writers, sharp edges
+//! render                `crease render`
+//! pipeline              the passes wired together
+//! api                   Extractor, Input, Mesh
+//! cli                   the command line
+//! ```
+//!
+//! [`grid`]'s types are re-exported at their old paths (`volume::Grid`,
+//! `volume::SliceWindow`, `reach::BitPlane`, ...) for code written before
+//! they moved.
 
 pub mod api;
 #[doc(hidden)] // the binary's signal and out-of-memory handling, not API
