@@ -6,7 +6,7 @@
 //! "Constructing isosurfaces with sharp features from scalar data".
 //!
 //! Every stage streams: a volume is read as a sequence of z-slices
-//! ([`volume::SliceSource`]) through sliding windows ([`volume::SliceWindow`]), so
+//! ([`grid::SliceSource`]) through sliding windows ([`grid::SliceWindow`]), so
 //! memory does not grow with the number of slices.
 //!
 //! # The way in: [`Extractor`]
@@ -53,6 +53,30 @@
 //!
 //! The other modules are the pipeline's stages, public for the tools and
 //! tests that drive them one by one; their interfaces may change.
+//!
+//! # Layers
+//!
+//! Imports run one way, down this list; no module imports from one above it:
+//!
+//! ```text
+//! error, geom, output   helpers
+//! grid                  the types every stage shares: Grid, SliceSource,
+//!                       VolumeInfo, Dtype, SliceWindow, BitPlane
+//! volume                the format readers and writers
+//! grad                  RELIABLEGRAD
+//! dmc                   Dual Marching Cubes
+//! sharp                 vertex positions, corner completion, selection
+//! synth                 test volumes and their ground truth
+//! mesh                  chunk store, final pass, writers, sharp edges
+//! render                `crease render`
+//! pipeline              the passes wired together
+//! api                   Extractor, Input, Mesh
+//! cli                   the command line
+//! ```
+//!
+//! [`grid`]'s types are re-exported at their old paths (`volume::Grid`,
+//! `volume::SliceWindow`, `reach::BitPlane`, ...) for code written before
+//! they moved.
 
 pub mod api;
 #[doc(hidden)] // the binary's signal and out-of-memory handling, not API
@@ -61,6 +85,7 @@ pub mod dmc;
 pub mod error;
 pub(crate) mod geom;
 pub mod grad;
+pub mod grid;
 pub mod mesh;
 pub mod output;
 pub mod pipeline;
@@ -77,6 +102,6 @@ mod workers;
 pub use api::{Extraction, Extractor, Input, Mesh, ProgressEvent, Sample, Stage, VolumeView};
 pub use error::{Error, Result};
 pub use grad::GradientMode;
+pub use grid::{Dtype, Endian};
 pub use pipeline::{ExtractReport, Method};
 pub use progress::ProgressMode;
-pub use volume::{Dtype, Endian};
