@@ -316,13 +316,7 @@ impl SliceSource for FollowStack {
 
     fn next_slice(&mut self, out: &mut [f32]) -> Result<()> {
         let z = self.z;
-        if z >= self.info.grid.dims[2] || out.len() != self.info.grid.slice_len() {
-            return Err(Error::Other(format!(
-                "{}: internal: followed slice {z} requested with a buffer of {} values",
-                self.info.path,
-                out.len()
-            )));
-        }
+        check_request(&self.info, z, out.len())?;
         let tiff_only = matches!(self.reader, Reader::Tiff { .. });
         let reader = &mut self.reader;
         wait_for(
@@ -399,13 +393,7 @@ impl SliceSource for FollowRaw {
 
     fn next_slice(&mut self, out: &mut [f32]) -> Result<()> {
         let z = self.z;
-        if z >= self.info.grid.dims[2] || out.len() != self.info.grid.slice_len() {
-            return Err(Error::Other(format!(
-                "{}: internal: followed slice {z} requested with a buffer of {} values",
-                self.info.path,
-                out.len()
-            )));
-        }
+        check_request(&self.info, z, out.len())?;
         let n = self.buf.len() as u64;
         let end = self.header + (z as u64 + 1) * n;
         let start = Instant::now();
@@ -435,4 +423,16 @@ impl SliceSource for FollowRaw {
         self.z += 1;
         Ok(())
     }
+}
+
+/// The error for a slice asked for past the end or with a wrong-sized buffer
+/// (both followers share it).
+fn check_request(info: &VolumeInfo, z: usize, len: usize) -> Result<()> {
+    if z >= info.grid.dims[2] || len != info.grid.slice_len() {
+        return Err(Error::Other(format!(
+            "{}: internal: followed slice {z} requested with a buffer of {len} values",
+            info.path
+        )));
+    }
+    Ok(())
 }
