@@ -358,11 +358,7 @@ impl SameVertexTriangles {
     /// The sorted vertex set and the orientation (true if `t` is an even
     /// permutation of it).
     fn key(t: [u32; 3]) -> ([u32; 3], bool) {
-        let k = (0..3).min_by_key(|&i| t[i]).unwrap_or(0);
-        let (a, b) = (t[(k + 1) % 3], t[(k + 2) % 3]);
-        let mut s = t;
-        s.sort_unstable();
-        (s, a < b)
+        vertex_set(t)
     }
 
     fn add(&mut self, part: &SlabTriangles) {
@@ -432,6 +428,16 @@ impl SameVertexTriangles {
         }
         Fate::Write
     }
+}
+
+/// The sorted vertex set of `t` and whether `t` is an even permutation of it
+/// (its orientation relative to the set); shared with `resplit.rs`.
+pub(super) fn vertex_set(t: [u32; 3]) -> ([u32; 3], bool) {
+    let k = (0..3).min_by_key(|&i| t[i]).unwrap_or(0);
+    let (a, b) = (t[(k + 1) % 3], t[(k + 2) % 3]);
+    let mut s = t;
+    s.sort_unstable();
+    (s, a < b)
 }
 
 /// Sweep 1: every slab's quads → compact triangles on the spool.

@@ -174,7 +174,7 @@ fn edge_counts<'a>(
             for k in 0..3 {
                 let key = edge_key(t[k], t[(k + 1) % 3]);
                 if filter.may_contain(key) && wanted.contains(&key) {
-                    let (s, even) = vertex_set(t);
+                    let (s, even) = super::finalize::vertex_set(t);
                     *sets.entry(key).or_default().entry(s).or_default() |= if even { 1 } else { 2 };
                 }
             }
@@ -215,15 +215,6 @@ impl KeyFilter {
         let b = Self::bit(key);
         self.bits[b >> 6] & (1 << (b & 63)) != 0
     }
-}
-
-/// The sorted vertex set of `t` and whether `t` is an even permutation of it.
-fn vertex_set(t: [u32; 3]) -> ([u32; 3], bool) {
-    let k = (0..3).min_by_key(|&i| t[i]).unwrap_or(0);
-    let (a, b) = (t[(k + 1) % 3], t[(k + 2) % 3]);
-    let mut s = t;
-    s.sort_unstable();
-    (s, a < b)
 }
 
 #[cfg(test)]
