@@ -167,11 +167,58 @@ fn a_non_manifold_diagonal_is_split_the_other_way() {
         "u8",
     ];
     let non_manifold = |r: &Value| r["sharp_graph"]["mesh_edges"]["non_manifold_edges"].as_u64();
-    let kept = case_report(dir.path(), "pocket", pocket, &["--no-resplits"]);
+    // The case was found before the edge checks; they stay off so it keeps
+    // the diagonal this test is about.
+    let off = ["--max-curvature-share", "0", "--min-sharp-planes", "0"];
+    let kept = case_report(
+        dir.path(),
+        "pocket",
+        pocket,
+        &[&off[..], &["--no-resplits"]].concat(),
+    );
     assert_eq!(kept["parameters"]["repairs"]["resplits"], false);
     assert_eq!(kept["mesh"]["resplits"], 0);
     assert!(non_manifold(&kept).unwrap() > 0, "{}", kept["sharp_graph"]);
-    let split = case_report(dir.path(), "pocket", pocket, &[]);
+    let split = case_report(dir.path(), "pocket", pocket, &off);
     assert!(split["mesh"]["resplits"].as_u64().unwrap() > 0);
     assert_eq!(non_manifold(&split), Some(0));
+}
+
+/// A torus (no sharp feature) and a box in the same scan: the edge checks
+/// (`--max-curvature-share`, `--min-sharp-planes`) remove the false edges that
+/// the singular values find on the torus's tightly curved tube, and leave
+/// every edge and corner of the box.
+#[test]
+fn curved_faces_are_not_taken_for_edges() {
+    let dir = tempfile::tempdir().unwrap();
+    let scan = |shape: &'static str| {
+        [
+            shape,
+            "--dims",
+            "64,64,43",
+            "--spacing",
+            "1,1,1.5",
+            "--rotate",
+            "10,20,30",
+            "--blur",
+            "1.08",
+            "--noise",
+            "0.0165",
+            "--seed",
+            "5",
+            "--dtype",
+            "f32",
+        ]
+    };
+    let off = ["--max-curvature-share", "0", "--min-sharp-planes", "0"];
+    let edges = |r: &Value| r["sharp_graph"]["edges"].as_u64().unwrap();
+    let torus_off = case_report(dir.path(), "torus", &scan("torus"), &off);
+    assert_eq!(torus_off["parameters"]["position"]["min_sharp_planes"], 0);
+    assert!(edges(&torus_off) > 50, "{}", torus_off["sharp_graph"]);
+    let torus = case_report(dir.path(), "torus", &scan("torus"), &[]);
+    assert!(edges(&torus) <= 3, "{}", torus["sharp_graph"]);
+    let cube = case_report(dir.path(), "box", &scan("box"), &[]);
+    let truth = &cube["sharp_graph"]["truth"];
+    assert_eq!(truth["degree_error"], 0, "{truth}");
+    assert_eq!(truth["corners_matched"], 8, "{truth}");
 }

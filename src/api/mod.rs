@@ -246,6 +246,8 @@ impl Extractor {
         p.position.plane_offset = PlaneOffset::Vertex;
         p.position.smooth_radius = 0.0;
         p.position.rank_radius = 0.0;
+        p.position.max_curvature_share = 0.0;
+        p.position.min_sharp_planes = 0;
         p.select.corners.enabled = false;
         p.repairs = RepairParams {
             folds: false,

@@ -149,6 +149,15 @@ pub struct ExtractArgs {
     /// (smallest spacings); 0 = every normal alike (the paper).
     #[arg(long, default_value_t = 2.0)]
     pub rank_radius: f64,
+    /// An edge stands only if the normals across it jump rather than turn:
+    /// the share of their turn that the faces' curvature explains must stay
+    /// below this (≈ 0 across an edge, ≈ 1 across a curved face); 0 = off (the paper).
+    #[arg(long, default_value_t = PositionParams::default().max_curvature_share)]
+    pub max_curvature_share: f64,
+    /// An edge or corner needs at least this many gradient planes (0 = no
+    /// minimum, the paper).
+    #[arg(long, default_value_t = PositionParams::default().min_sharp_planes)]
+    pub min_sharp_planes: usize,
     #[command(flatten)]
     pub grad: GradArgs,
     /// Directory for temporary files (chunk store, edge table, .vtp/.stl spools)
@@ -314,6 +323,8 @@ fn build_extractor(args: &ExtractArgs) -> Result<(Extractor, f32)> {
             },
             smooth_radius: args.smooth_radius,
             rank_radius: args.rank_radius,
+            max_curvature_share: args.max_curvature_share,
+            min_sharp_planes: args.min_sharp_planes,
             ..PositionParams::default()
         })
         .corner_completion(!args.no_corner_completion)

@@ -25,6 +25,7 @@
 //! and merging of sharp vertices are separate stages.
 
 mod candidate;
+pub mod clusters;
 pub mod corners;
 mod neighbourhood;
 mod position;
@@ -284,6 +285,22 @@ pub struct PositionParams {
     /// longer spread like an edge's): ρ 2, threshold 0.12 gives 584, 446 of 492
     /// corners matched (437 with ρ 2.5 at 0.1) and no non-manifold edge.
     pub rank_radius: f64,
+    /// An edge stands only if the faces' own curvature explains less than
+    /// this share of the normals' turn across it ([`clusters::curvature_share`]):
+    /// across a curved face the normal turns steadily with the position (share
+    /// ≈ 1), across an edge it jumps between flat faces (≈ 0). 0 = off (the
+    /// paper). 0.5 by default; with `min_sharp_planes` 6, sweep (120 cases,
+    /// seed 1) against neither: total degree error 723 → 534, degree error 0
+    /// in 36 → 39 %, spurious edge length 4.2 → 2.0 %, smooth controls clean
+    /// 6 → 12 of 27, folds 442 → 419, corners matched 675 → 664 of 732;
+    /// (share, min planes) = (0.5, 0) / (0.5, 4) / (0.6, 6): 694 / 668 / 580.
+    pub max_curvature_share: f64,
+    /// An edge or corner needs at least this many planes: from fewer, the
+    /// normals' spread says nothing about the surface's shape (on tightly
+    /// curved faces RELIABLEGRAD leaves 2–5 gradients in reach, which the
+    /// singular values call an edge); corners keep their rank (a box corner
+    /// in noise may have 3). 0 = no minimum (the paper); 6 by default.
+    pub min_sharp_planes: usize,
     /// Which gradients are used.
     pub gradient_set: GradientSet,
 }
@@ -298,6 +315,8 @@ impl Default for PositionParams {
             plane_offset: PlaneOffset::Crossing,
             smooth_radius: 1.5,
             rank_radius: 2.0,
+            max_curvature_share: 0.5,
+            min_sharp_planes: 6,
             gradient_set: GradientSet::Extended,
         }
     }
@@ -322,6 +341,10 @@ impl PositionParams {
         if !(self.rank_radius.is_finite() && self.rank_radius >= 0.0) {
             let got = self.rank_radius.to_string();
             return bad("rank_radius", "a finite number ≥ 0", got);
+        }
+        if !(self.max_curvature_share.is_finite() && self.max_curvature_share >= 0.0) {
+            let got = self.max_curvature_share.to_string();
+            return bad("max_curvature_share", "a finite number ≥ 0", got);
         }
         if !(self.smooth_radius.is_finite() && self.smooth_radius >= 0.0) {
             let got = self.smooth_radius.to_string();

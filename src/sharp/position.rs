@@ -34,6 +34,7 @@
 //! without any chosen gradient is x0 with k = 0, smooth, and never a selection
 //! candidate (the authors' code leaves k undefined there, reference-notes §7.2).
 
+use super::clusters::{curvature_share, ProfileSample};
 use super::neighbourhood::{
     is_below, GradientSelector, SelectedGradient, SelectionStats, VertexFacts,
 };
@@ -145,6 +146,12 @@ pub struct Positioner {
     iso: f32,
     params: PositionParams,
     selector: GradientSelector,
+    /// The last cube's planes: unit normal and the plane's point nearest its
+    /// anchor, relative to x0 (for [`Positioner::checked_rank`]).
+    normals: Vec<PlaneSample>,
+    /// Scratch of the cluster tests.
+    profile: Vec<ProfileSample>,
+    sorted: Vec<(f64, f64, f64)>,
 }
 
 impl Positioner {
@@ -168,6 +175,9 @@ impl Positioner {
             iso,
             params,
             selector: GradientSelector::new(params.merge_subgrid)?,
+            normals: Vec::new(),
+            profile: Vec::new(),
+            sorted: Vec::new(),
         })
     }
 
@@ -225,8 +235,8 @@ impl Positioner {
             self.iso,
             x0,
             offset,
-            weight,
-            rank_weight,
+            (weight, rank_weight),
+            &mut self.normals,
         );
         Ok(self.solve(cube, x0, &planes))
     }
@@ -318,7 +328,7 @@ impl Positioner {
     }
 
     /// Least squares with far retries; see the module docs.
-    fn solve(&self, cube: [i64; 3], x0: [f64; 3], planes: &Planes) -> CubeVertex {
+    fn solve(&mut self, cube: [i64; 3], x0: [f64; 3], planes: &Planes) -> CubeVertex {
         if planes.count == 0 {
             return self.centroid_vertex(cube, x0, 0, Fallback::NoGradient);
         }
@@ -328,8 +338,9 @@ impl Positioner {
         let sv = eig.relative_singular_values();
         // The rank from the proximity-weighted normals where asked for
         // (PositionParams::rank_radius); the point always from all planes.
-        let rank_sv = planes
-            .rank_eigen()
+        let rank_eig = planes.rank_eigen();
+        let rank_sv = rank_eig
+            .as_ref()
             .map(|e| e.relative_singular_values())
             .unwrap_or(sv);
         let k_svd = rank_sv
@@ -337,6 +348,7 @@ impl Positioner {
             .take_while(|&&s| s * s >= self.params.sv_threshold)
             .count()
             .max(1);
+        let k_svd = self.checked_rank(k_svd, &rank_eig.as_ref().unwrap_or(&eig).vectors);
         let coef = eig.coefficients(&planes.atb, k_svd);
         let limit = 0.5 + self.params.far_dist;
         let smooth_limit = 0.5 + self.params.smooth_far_dist.min(self.params.far_dist);
@@ -375,6 +387,52 @@ impl Positioner {
         let mut v = self.centroid_vertex(cube, x0, planes.count, fallback);
         v.singular_values = sv;
         v
+    }
+
+    /// `k`, or 1 where an edge (k = 2) does not hold up: fewer planes than
+    /// [`PositionParams::min_sharp_planes`], or normals that turn with the
+    /// position across it rather than jump
+    /// ([`PositionParams::max_curvature_share`], [`super::clusters`]).
+    fn checked_rank(&mut self, k: usize, axes: &[Vector3<f64>; 3]) -> usize {
+        if k != 2 {
+            return k;
+        }
+        if self.normals.len() < self.params.min_sharp_planes {
+            return 1;
+        }
+        let limit = self.params.max_curvature_share;
+        if limit > 0.0 {
+            self.fill_edge_profile(axes);
+            if curvature_share(&self.profile, &mut self.sorted).is_some_and(|q| q >= limit) {
+                return 1;
+            }
+        }
+        k
+    }
+
+    /// The last cube's normals as seen across a candidate edge along `axes[2]`:
+    /// angle in the plane of `axes[0]` (turned toward the normals, so angles
+    /// lie around 0 and not across ±π) and `axes[1]`, position along
+    /// `axes[1]`. A normal leaning along the edge (a face that ends it, at a
+    /// corner) is not across it and gets weight 0.
+    fn fill_edge_profile(&mut self, axes: &[Vector3<f64>; 3]) {
+        let lead: f64 = self
+            .normals
+            .iter()
+            .map(|p| Vector3::from(p.normal).dot(&axes[0]))
+            .sum();
+        let e0 = if lead < 0.0 { -axes[0] } else { axes[0] };
+        self.profile.clear();
+        self.profile.extend(self.normals.iter().map(|p| {
+            let n = Vector3::from(p.normal);
+            let (x, y) = (n.dot(&e0), n.dot(&axes[1]));
+            let along_edge = n.dot(&axes[2]).abs() > ALONG_EDGE;
+            ProfileSample {
+                angle: y.atan2(x),
+                across: Vector3::from(p.foot).dot(&axes[1]),
+                weight: if along_edge { 0.0 } else { x.hypot(y) },
+            }
+        }));
     }
 
     /// The smooth vertex at the centroid x0.
@@ -420,6 +478,18 @@ fn crossing_fraction(sa: f32, sb: f32, iso: f32) -> f64 {
     } else {
         0.5
     }
+}
+
+/// |n·e₂| above which a normal leans along a candidate edge (sin 20°) and is
+/// left out of the profile across it ([`Positioner::fill_edge_profile`]).
+const ALONG_EDGE: f64 = 0.342;
+
+/// One plane as [`Positioner::checked_rank`] sees it (relative to x0).
+#[derive(Clone, Copy, Debug)]
+struct PlaneSample {
+    normal: [f64; 3],
+    /// The plane's point nearest its anchor (vertex or crossings).
+    foot: [f64; 3],
 }
 
 /// The normal equations of the planes, relative to x0: AᵀA = Σ n nᵀ and
@@ -487,9 +557,10 @@ impl Planes {
         iso: f32,
         x0: [f64; 3],
         plane_offset: PlaneOffset,
-        proximity: Option<Proximity>,
-        rank_weight: Option<Proximity>,
+        (proximity, rank_weight): (Option<Proximity>, Option<Proximity>),
+        normals: &mut Vec<PlaneSample>,
     ) -> Self {
+        normals.clear();
         let mut p = Planes {
             ata: [[0.0; 3]; 3],
             atb: [0.0; 3],
@@ -522,6 +593,11 @@ impl Planes {
             if let (Some(w), Some(ra)) = (rank_weight, p.rank_ata.as_mut()) {
                 add_outer(ra, n, w.weight(anchor));
             }
+            let off = n[0] * anchor[0] + n[1] * anchor[1] + n[2] * anchor[2] - d;
+            normals.push(PlaneSample {
+                normal: n,
+                foot: [0, 1, 2].map(|k| anchor[k] - off * n[k]),
+            });
             if let (Some(w), Some((wata, watb))) = (proximity, p.weighted.as_mut()) {
                 let w = w.weight(anchor);
                 add_outer(wata, n, w);
