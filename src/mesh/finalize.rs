@@ -25,6 +25,7 @@ use super::{
 };
 use crate::error::{Error, Result};
 use crate::geom::{cross, dot};
+use crate::sharp::select::MAX_MERGE_SLABS;
 use std::collections::{HashMap, VecDeque};
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 
@@ -35,7 +36,7 @@ const TRIANGLE_ZSTD_LEVEL: i32 = 1;
 /// Slabs on either side of z whose vertices a quad of slab z may reach after
 /// merging: quads reach slabs z±1, and a merged vertex's target may lie two
 /// slabs from it (the selection lets a cube join a cover up to two slabs away).
-pub const WINDOW_REACH: usize = 3;
+pub const WINDOW_REACH: usize = 1 + MAX_MERGE_SLABS;
 
 /// What the final pass wrote and removed (the report's `mesh` fields).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]

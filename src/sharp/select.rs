@@ -29,6 +29,11 @@ pub use super::candidate::{cube_key, SharpCandidate};
 use super::corners::{complete_corners, CornerParams};
 use std::collections::{HashMap, HashSet};
 
+/// Most slabs (z) a covered cube may lie from the selected cube it merges
+/// into; the final pass's window (`mesh::finalize::WINDOW_REACH`) is sized
+/// from it, so the rule lives here, below the mesh layer that depends on it.
+pub const MAX_MERGE_SLABS: usize = 2;
+
 /// Every sharp candidate of the volume, gathered slab by slab.
 #[derive(Clone, Debug, Default)]
 pub struct SharpVertexTable {
@@ -391,9 +396,9 @@ fn point_cube(p: [f32; 3], dims: [usize; 3]) -> Option<[u32; 3]> {
 }
 
 /// True if the final pass can merge cube `cube` into the vertex of cube
-/// `target`: within three cubes, and two slabs (mesh::finalize::WINDOW_REACH).
+/// `target`: within three cubes, and two slabs ([`MAX_MERGE_SLABS`]).
 fn mergeable_into(cube: [u32; 3], target: [u32; 3]) -> bool {
-    let dz = (crate::mesh::finalize::WINDOW_REACH - 1) as u32;
+    let dz = MAX_MERGE_SLABS as u32;
     linf_cubes(target, cube) <= 3 && target[2].abs_diff(cube[2]) <= dz
 }
 
