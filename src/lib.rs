@@ -92,6 +92,7 @@ pub mod pipeline;
 pub mod progress;
 pub mod reach;
 pub mod render;
+pub mod score;
 pub mod sharp;
 pub mod synth;
 #[doc(hidden)] // peak RSS for the binary's reports, not API

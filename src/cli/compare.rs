@@ -8,11 +8,11 @@ use super::{InputArgs, ProgressArgs};
 use clap::Args;
 use crease::grad::{GradParams, GradientMode};
 use crease::mesh::sharp_edges::{
-    compare_graph, DegreeCounts, SharpEdgeFinder, SharpEdgeParams, SurfaceScorer, TeeSink, Truth,
-    TruthComparison, VoxelFrame, DEFAULT_MEMORY_BUDGET,
+    DegreeCounts, SharpEdgeFinder, SharpEdgeParams, TeeSink, VoxelFrame, DEFAULT_MEMORY_BUDGET,
 };
 use crease::pipeline::{extract, ExtractParams, Method};
 use crease::progress::ProgressMode;
+use crease::score::{compare_graph, SurfaceScorer, Truth, TruthComparison};
 use crease::sharp::select::SelectParams;
 use crease::sharp::PositionParams;
 use crease::{Error, Result};

@@ -6,10 +6,11 @@
 use super::SharpEdgeArgs;
 use clap::Args;
 use crease::mesh::sharp_edges::{
-    check_edges_path, compare_graph, find_sharp_edges_in_ply_with, write_edges, SharpEdgeParams,
-    SharpGraph, SurfaceScorer, TruthComparison, VoxelFrame,
+    check_edges_path, find_sharp_edges_in_ply_with, write_edges, SharpEdgeParams, SharpGraph,
+    VoxelFrame,
 };
 use crease::mesh::PlyReader;
+use crease::score::{compare_graph, SurfaceScorer, TruthComparison};
 use crease::{Error, Result};
 use std::path::PathBuf;
 

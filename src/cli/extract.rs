@@ -3,11 +3,12 @@
 use super::{GradArgs, InputArgs, ProgressArgs, SharpEdgeArgs};
 use clap::{Args, ValueEnum};
 use crease::mesh::sharp_edges::{
-    check_edges_path, compare_graph, write_edges, SharpEdgeParams, SharpGraph, SurfaceScorer,
-    TeeSink, TruthComparison, VoxelFrame, DEFAULT_MEMORY_BUDGET,
+    check_edges_path, write_edges, SharpEdgeParams, SharpGraph, TeeSink, VoxelFrame,
+    DEFAULT_MEMORY_BUDGET,
 };
 use crease::mesh::{MeshSink, RepairParams};
 use crease::output::AtomicFile;
+use crease::score::{compare_graph, SurfaceScorer, TruthComparison};
 use crease::sharp::{PlaneOffset, PositionParams};
 use crease::{Error, ExtractReport, Extractor, Input, Method, Result};
 use serde_json::json;

@@ -16,7 +16,8 @@ mod shell;
 mod synth;
 
 use clap::{Args, Parser, Subcommand};
-use crease::mesh::sharp_edges::{SharpEdgeParams, Truth, VoxelFrame, DEFAULT_SHARP_ANGLE_DEG};
+use crease::mesh::sharp_edges::{SharpEdgeParams, VoxelFrame, DEFAULT_SHARP_ANGLE_DEG};
+use crease::score::Truth;
 use crease::volume::{Dtype, Endian, RawLayout};
 use crease::{Error, Result};
 use std::path::PathBuf;

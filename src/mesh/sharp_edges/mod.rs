@@ -9,9 +9,9 @@
 //! Out: a [`SharpGraph`] — the sharp mesh edges over the vertices they use,
 //! re-indexed — with its [`DegreeCounts`] and mesh-wide [`MeshEdgeStats`]
 //! (boundary and non-manifold edges); [`write_edges`] writes it as `.ply`,
-//! `.obj`, `.vtk`, `.vtp` or the geomview `.line` of the authors' tools, and
-//! [`compare_graph`] measures it against a [`Truth`] (a `crease synth` ground
-//! truth or a triangle mesh), with [`SurfaceScorer`] scoring the mesh itself.
+//! `.obj`, `.vtk`, `.vtp` or the geomview `.line` of the authors' tools.
+//! Measuring it against a ground truth (a `crease synth` truth or a triangle
+//! mesh, [`TruthMesh`]) is the layer above: `crate::score`.
 //!
 //! The graph is the paper's: degrees are counted on every sharp edge found.
 //! [`SharpEdgeParams::cut_triangles`] / [`SharpGraph::with_triangles_cut`]
@@ -42,25 +42,18 @@
 //! plus 17 bytes per graph vertex): a small fraction of the mesh normally, but
 //! FINDSHARP on a noisy mesh may keep most of its edges.
 
-mod surface;
+mod frame;
 pub(crate) mod table;
-mod truth;
 mod truth_mesh;
 pub(crate) mod vertices;
 mod write;
 
-pub use surface::{SurfaceScore, SurfaceScorer};
-pub use truth::{
-    compare_graph, compare_with_truth, CornerMatch, TrueCorner, TrueSurface, Truth,
-    TruthComparison, VoxelFrame, COVER_RADIUS_VOXELS, MATCH_RADIUS_VOXELS, SPURIOUS_RADIUS_VOXELS,
-    TRUTH_MESH_SHARP_ANGLE_DEG,
-};
+pub use frame::VoxelFrame;
 pub use truth_mesh::{MeshData, TruthMesh};
 pub use write::{check_edges_path, write_edges, EdgeFormat, EDGE_EXTENSIONS};
 
 use super::{MeshSink, PlyReader, MAX_VERTICES};
 use crate::error::{Error, Result};
-use crate::synth::ExpectedDegree;
 use serde::{Deserialize, Serialize};
 use std::io::BufRead;
 use std::path::PathBuf;
@@ -194,16 +187,6 @@ impl DegreeCounts {
         }
         c
     }
-
-    /// The degree error of architecture §5, |deg1 − true1| + |deg3 − true3| +
-    /// |deg>3 − true>3|: true1 is 0 for a closed solid (`crease synth`), so
-    /// this is the paper's deg1 + |deg3 − true3| + |deg>3 − true>3|; a mesh
-    /// truth whose sharp edges end in a smooth blend has true1 > 0.
-    pub fn degree_error(&self, expected: &ExpectedDegree) -> u64 {
-        self.deg1.abs_diff(expected.deg1 as u64)
-            + self.deg3.abs_diff(expected.deg3 as u64)
-            + self.gt3.abs_diff(expected.gt3 as u64)
-    }
 }
 
 /// The sharp-edge graph: the sharp mesh edges over the vertices they use.
@@ -254,25 +237,6 @@ impl SharpGraph {
         cut_triangle_shortcuts(&mut g.edges, &g.positions);
         g.cut_triangles = true;
         g
-    }
-
-    /// The report's `sharp_graph` object (architecture §3), with the truth
-    /// comparison when there is one.
-    pub fn report_json(&self, truth: Option<&TruthComparison>) -> serde_json::Value {
-        let mut v = serde_json::json!({
-            "sharp_angle_deg": self.sharp_angle_deg,
-            "selective": self.selective,
-            "triangles_cut": self.cut_triangles,
-            "edges": self.edges.len(),
-            "vertices": self.positions.len(),
-            "degree": self.degrees(),
-            "mesh_edges": self.mesh,
-        });
-        if let Some(t) = truth {
-            v["degree_error"] = t.degree_error.into();
-            v["truth"] = serde_json::to_value(t).unwrap_or_default();
-        }
-        v
     }
 }
 
@@ -571,7 +535,7 @@ pub fn find_sharp_edges_in_ply<R: BufRead>(
 }
 
 /// [`find_sharp_edges_in_ply`], also passing every vertex and triangle to
-/// `also` (a [`SurfaceScorer`], say) in the same single read. The triangle
+/// `also` (a `score::SurfaceScorer`, say) in the same single read. The triangle
 /// count `also` is told in `begin` is the PLY's face count (a polygon face is
 /// several triangles).
 pub fn find_sharp_edges_in_ply_with<R: BufRead>(
@@ -1037,19 +1001,7 @@ mod tests {
     }
 
     #[test]
-    fn degree_error_is_the_architecture_formula() {
-        let c = DegreeCounts {
-            deg1: 2,
-            deg2: 100,
-            deg3: 5,
-            gt3: 1,
-        };
-        let e = ExpectedDegree {
-            deg1: 0,
-            deg3: 8,
-            gt3: 0,
-        };
-        assert_eq!(c.degree_error(&e), 2 + 3 + 1);
+    fn degrees_are_counted_by_value() {
         assert_eq!(
             DegreeCounts::from_degrees(&[0, 1, 2, 2, 3, 4, 7]),
             DegreeCounts {

@@ -11,7 +11,7 @@
 //! its signed volume is negative (inward-facing), every normal is reversed
 //! ([`TruthMesh::reversed`] says so).
 
-use super::truth::VoxelFrame;
+use super::frame::VoxelFrame;
 use crate::error::{Error, Result};
 pub(crate) use crate::geom::{cross, dot, norm as len, point_triangle_distance, sub};
 use crate::mesh::PlyReader;

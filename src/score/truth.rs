@@ -23,9 +23,10 @@
 //! segments near it in a spatial hash of unit cells, into which every segment
 //! was inserted along its length with the search radius as margin.
 
-use super::truth_mesh::{MeshData, TruthMesh};
-use super::{DegreeCounts, SharpEdgeFinder, SharpEdgeParams, SharpGraph};
 use crate::error::{Error, Result};
+use crate::mesh::sharp_edges::{
+    DegreeCounts, MeshData, SharpEdgeFinder, SharpEdgeParams, SharpGraph, TruthMesh, VoxelFrame,
+};
 use crate::synth::{ExpectedDegree, Geometry, GroundTruth};
 use serde::Serialize;
 use std::collections::HashMap;
@@ -41,42 +42,6 @@ pub const SPURIOUS_RADIUS_VOXELS: f64 = 0.5;
 const SAMPLE_STEP_VOXELS: f64 = 0.05;
 /// Dihedral angle below which an edge of a truth mesh is sharp (the paper's).
 pub const TRUTH_MESH_SHARP_ANGLE_DEG: f64 = 140.0;
-
-/// τ: world → unit grid, (p − origin) / spacing per axis.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct VoxelFrame {
-    /// World position of voxel (0, 0, 0).
-    pub origin: [f64; 3],
-    /// Voxel spacing along x, y, z (world units).
-    pub spacing: [f64; 3],
-}
-
-impl VoxelFrame {
-    /// A frame; an error unless the spacing is three positive finite numbers.
-    pub fn new(origin: [f64; 3], spacing: [f64; 3]) -> Result<Self> {
-        if !spacing.iter().all(|s| s.is_finite() && *s > 0.0) {
-            return Err(Error::input(
-                "ground truth",
-                format!("spacing {spacing:?} must be three positive numbers"),
-            ));
-        }
-        Ok(VoxelFrame { origin, spacing })
-    }
-
-    /// τ of a world point.
-    pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
-        [0, 1, 2].map(|d| (p[d] - self.origin[d]) / self.spacing[d])
-    }
-
-    fn apply32(&self, p: [f32; 3]) -> [f64; 3] {
-        self.apply(p.map(f64::from))
-    }
-
-    /// The smallest of the three spacings.
-    pub fn min_spacing(&self) -> f64 {
-        self.spacing[0].min(self.spacing[1]).min(self.spacing[2])
-    }
-}
 
 /// A true corner, or the free end of a true sharp edge (`edges` = 1).
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -396,6 +361,42 @@ pub fn compare_graph(graph: &SharpGraph, truth: &Truth) -> TruthComparison {
     }
 }
 
+// Scoring against a truth is this layer's, not the mesh layer's: the degree
+// error and the report's truth fields are methods on the mesh layer's types
+// defined here, so `mesh` needs no truth type.
+impl DegreeCounts {
+    /// The degree error of architecture §5, |deg1 − true1| + |deg3 − true3| +
+    /// |deg>3 − true>3|: true1 is 0 for a closed solid (`crease synth`), so
+    /// this is the paper's deg1 + |deg3 − true3| + |deg>3 − true>3|; a mesh
+    /// truth whose sharp edges end in a smooth blend has true1 > 0.
+    pub fn degree_error(&self, expected: &ExpectedDegree) -> u64 {
+        self.deg1.abs_diff(expected.deg1 as u64)
+            + self.deg3.abs_diff(expected.deg3 as u64)
+            + self.gt3.abs_diff(expected.gt3 as u64)
+    }
+}
+
+impl SharpGraph {
+    /// The report's `sharp_graph` object (architecture §3), with the truth
+    /// comparison when there is one.
+    pub fn report_json(&self, truth: Option<&TruthComparison>) -> serde_json::Value {
+        let mut v = serde_json::json!({
+            "sharp_angle_deg": self.sharp_angle_deg,
+            "selective": self.selective,
+            "triangles_cut": self.cut_triangles,
+            "edges": self.edges.len(),
+            "vertices": self.positions.len(),
+            "degree": self.degrees(),
+            "mesh_edges": self.mesh,
+        });
+        if let Some(t) = truth {
+            v["degree_error"] = t.degree_error.into();
+            v["truth"] = serde_json::to_value(t).unwrap_or_default();
+        }
+        v
+    }
+}
+
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
@@ -569,6 +570,22 @@ impl SegmentIndex {
 mod tests {
     use super::*;
     use crate::synth::{ground_truth, Shape, SynthSpec};
+
+    #[test]
+    fn degree_error_is_the_architecture_formula() {
+        let c = DegreeCounts {
+            deg1: 2,
+            deg2: 100,
+            deg3: 5,
+            gt3: 1,
+        };
+        let e = ExpectedDegree {
+            deg1: 0,
+            deg3: 8,
+            gt3: 0,
+        };
+        assert_eq!(c.degree_error(&e), 2 + 3 + 1);
+    }
 
     /// A graph whose edges follow the truth's polylines, shifted by `offset`.
     fn graph_along(truth: &GroundTruth, offset: [f32; 3], skip_every: usize) -> SharpGraph {

@@ -11,8 +11,8 @@
 //! ([`Truth::folded`]).
 
 use super::truth::Truth;
-use super::vertices::VertexStore;
 use crate::error::{Error, Result};
+use crate::mesh::sharp_edges::vertices::VertexStore;
 use crate::mesh::MeshSink;
 use serde::Serialize;
 use std::path::PathBuf;
