@@ -56,22 +56,28 @@
 //!
 //! # Layers
 //!
-//! Imports run one way, down this list; no module imports from one above it:
+//! Imports run one way, down this list: a module imports only from the lines
+//! above its own and from the modules left of it on its line
+//! (`tests/layers.rs` checks every `crate::`, `crease::` and `super::` path
+//! in `src/` against this list, which it reads from here):
 //!
 //! ```text
-//! error, geom, output   helpers
+//! error, geom, cleanup, output, sysinfo, workers, progress   helpers
 //! grid                  the types every stage shares: Grid, SliceSource,
 //!                       VolumeInfo, Dtype, SliceWindow, BitPlane
+//! reach                 the old path of grid's bit planes
 //! volume                the format readers and writers
 //! grad                  RELIABLEGRAD
 //! dmc                   Dual Marching Cubes
 //! sharp                 vertex positions, corner completion, selection
-//! synth                 test volumes and their ground truth
 //! mesh                  chunk store, final pass, writers, sharp edges
+//! synth                 test volumes and their ground truth
+//! score                 graph and mesh measured against a truth
 //! render                `crease render`
 //! pipeline              the passes wired together
 //! api                   Extractor, Input, Mesh
 //! cli                   the command line
+//! main                  the binary (src/main.rs)
 //! ```
 //!
 //! [`grid`]'s types are re-exported at their old paths (`volume::Grid`,
