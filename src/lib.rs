@@ -6,7 +6,7 @@
 //! "Constructing isosurfaces with sharp features from scalar data".
 //!
 //! Every stage streams: a volume is read as a sequence of z-slices
-//! ([`grid::SliceSource`]) through sliding windows ([`grid::SliceWindow`]), so
+//! ([`SliceSource`]) through sliding windows (`grid::SliceWindow`), so
 //! memory does not grow with the number of slices.
 //!
 //! # The way in: [`Extractor`]
@@ -16,7 +16,7 @@
 //! temporary folder and a progress callback, run on an [`Input`] (a file in
 //! any supported format, any `Read`, an in-memory [`VolumeView`] of any
 //! sample type, or any slice source) into a mesh file, an in-memory [`Mesh`]
-//! or any [`mesh::MeshSink`]. It returns an [`Extraction`]: the report of
+//! or any [`MeshSink`]. It returns an [`Extraction`]: the report of
 //! every stage, the isovalue used, the sharp-edge graph when asked for.
 //!
 //! ```no_run
@@ -51,8 +51,36 @@
 //! `examples/file_to_file.rs` and `examples/array_to_mesh.rs` are complete
 //! programs; the Python package in `python/` is built on the same API.
 //!
-//! The other modules are the pipeline's stages, public for the tools and
-//! tests that drive them one by one; their interfaces may change.
+//! # What is public, and why
+//!
+//! The API is the items on this page: [`Extractor`] and what its methods take
+//! and return ([`Input`], [`VolumeView`], [`Sample`], [`Mesh`],
+//! [`Extraction`], [`Error`]), the report types ([`ExtractReport`],
+//! [`GradStats`], [`SelectStats`], [`MeshCounts`], [`Timings`], [`StageRss`],
+//! [`SharpGraph`], [`DegreeCounts`], [`MeshEdgeStats`]), the parameter types
+//! its builder accepts ([`ExtractParams`], [`GradParams`], [`PositionParams`],
+//! [`SelectParams`], [`RepairParams`], [`SharpEdgeParams`] and their enums),
+//! and the two traits a caller implements to bring its own input or output
+//! ([`SliceSource`], with [`VolumeInfo`] and [`Grid`]; [`MeshSink`]).
+//!
+//! The stage modules (`volume`, `grad`, `dmc`, `sharp`, `mesh`, `synth`,
+//! `score`, `render`, `pipeline`, ...) are `#[doc(hidden)]`: the integration
+//! tests, benches, fuzz targets and the Python crate drive the stages one by
+//! one through them, so they stay reachable, but their interfaces change
+//! with the algorithms and are not API. What no code outside the crate uses
+//! is `pub(crate)`.
+//!
+//! **The command line is in the library**, as the hidden module `cli`;
+//! `src/main.rs` only installs the signal and out-of-memory handlers and
+//! calls `cli::run`. The subcommands other than `extract` (`info`, `synth`,
+//! `compare`, `edges`, `render`, `deviation`, `follow`, ...) are tools built
+//! on stage internals (volume statistics, padding, the renderer, the truth
+//! scores); making all of those stable API for the binary's sake would freeze
+//! the internals, while a crate-internal CLI reaches them as `pub(crate)`
+//! items. `cli` keeps the `crease::` paths it had as a separate crate
+//! (`extern crate self as crease` below), so moving it in changed no line
+//! of it. `crease extract` itself runs through [`Extractor`], as a library
+//! user would.
 //!
 //! # Layers
 //!
@@ -84,31 +112,57 @@
 //! `volume::SliceWindow`, `reach::BitPlane`, ...) for code written before
 //! they moved.
 
+// `src/cli/` was the binary's; inside the library its `crease::` paths name
+// this crate.
+extern crate self as crease;
+
+#[doc(hidden)] // reached through the re-exports below; `api::file_sink` for the CLI
 pub mod api;
 #[doc(hidden)] // the binary's signal and out-of-memory handling, not API
 pub mod cleanup;
+#[doc(hidden)] // the command line, see "What is public" above
+pub mod cli;
+#[doc(hidden)] // stage: tests drive DMC directly
 pub mod dmc;
+#[doc(hidden)] // Error and Result are re-exported below
 pub mod error;
 pub(crate) mod geom;
+#[doc(hidden)] // stage: tests and benches drive RELIABLEGRAD directly
 pub mod grad;
+#[doc(hidden)] // its API types are re-exported below
 pub mod grid;
+#[doc(hidden)] // stage: tests and the Python crate read and write meshes directly
 pub mod mesh;
+#[doc(hidden)] // atomic output files, for tests and the CLI
 pub mod output;
+#[doc(hidden)] // stage: the passes, for tests that run one of them
 pub mod pipeline;
+#[doc(hidden)] // ProgressMode is re-exported below
 pub mod progress;
+#[doc(hidden)] // the old path of grid's bit planes, for old callers and tests
 pub mod reach;
+#[doc(hidden)] // `crease render`, for its tests
 pub mod render;
+#[doc(hidden)] // truth scores, for tests and the sweep
 pub mod score;
+#[doc(hidden)] // stage: the sharp-vertex routines, for tests
 pub mod sharp;
+#[doc(hidden)] // test volumes and their truth, for tests, benches and the Python tests
 pub mod synth;
 #[doc(hidden)] // peak RSS for the binary's reports, not API
 pub mod sysinfo;
+#[doc(hidden)] // stage: format readers, for tests, benches and fuzz targets
 pub mod volume;
 mod workers;
 
 pub use api::{Extraction, Extractor, Input, Mesh, ProgressEvent, Sample, Stage, VolumeView};
 pub use error::{Error, Result};
-pub use grad::GradientMode;
-pub use grid::{Dtype, Endian};
-pub use pipeline::{ExtractReport, Method};
+pub use grad::{GradParams, GradStats, GradientMode};
+pub use grid::{Dtype, Endian, Grid, SliceSource, VolumeInfo};
+pub use mesh::sharp_edges::{DegreeCounts, MeshEdgeStats, SharpEdgeParams, SharpGraph};
+pub use mesh::{MeshSink, RepairParams};
+pub use pipeline::{ExtractParams, ExtractReport, MeshCounts, Method, StageRss, Timings};
 pub use progress::ProgressMode;
+pub use sharp::select::{SelectParams, SelectStats};
+pub use sharp::{PlaneOffset, PositionParams};
+pub use volume::RawLayout;

@@ -1,8 +1,8 @@
-//! The `crease` command line: parse, wire, report. The work lives in the library.
-
-mod cli;
+//! The `crease` command line: parse, wire, report. The work, and the
+//! command line itself (`crease::cli`), live in the library.
 
 use clap::Parser;
+use crease::cli;
 
 /// A refused allocation ends the run with a message and cleanup, not an abort.
 #[global_allocator]
