@@ -29,7 +29,7 @@ static REGISTRY: Mutex<Vec<CString>> = Mutex::new(Vec::new());
 static MAPPED: Mutex<Option<CString>> = Mutex::new(None);
 
 /// Remembers `path` for removal if the process is interrupted.
-pub fn register(path: &Path) {
+pub(crate) fn register(path: &Path) {
     if let Ok(c) = CString::new(path.as_os_str().as_encoded_bytes()) {
         if let Ok(mut r) = REGISTRY.lock() {
             r.push(c);
@@ -38,7 +38,7 @@ pub fn register(path: &Path) {
 }
 
 /// Forgets `path` (it was renamed into place or removed).
-pub fn unregister(path: &Path) {
+pub(crate) fn unregister(path: &Path) {
     if let Ok(c) = CString::new(path.as_os_str().as_encoded_bytes()) {
         if let Ok(mut r) = REGISTRY.lock() {
             r.retain(|p| *p != c);
@@ -48,7 +48,7 @@ pub fn unregister(path: &Path) {
 
 /// Records the memory-mapped input file (`None` when nothing is mapped), so
 /// that a SIGBUS raised by touching its pages names it.
-pub fn set_mapped_input(path: Option<&Path>) {
+pub(crate) fn set_mapped_input(path: Option<&Path>) {
     let c = path.and_then(|p| CString::new(p.as_os_str().as_encoded_bytes()).ok());
     if let Ok(mut m) = MAPPED.lock() {
         *m = c;

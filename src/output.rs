@@ -83,7 +83,7 @@ impl Drop for AtomicFile {
 
 /// Checks up front that `dest` can be an output file: not a directory, and in
 /// a directory that exists — so a long run does not fail only at its end.
-pub fn check_destination(dest: &Path) -> Result<()> {
+pub(crate) fn check_destination(dest: &Path) -> Result<()> {
     if dest.is_dir() {
         return Err(Error::Usage(format!(
             "{}: is a directory; give a file name for the output",

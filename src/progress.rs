@@ -19,7 +19,7 @@ pub enum ProgressMode {
 }
 
 /// One pass being tracked (e.g. "pass 1: slabs").
-pub struct Progress {
+pub(crate) struct Progress {
     bar: Option<ProgressBar>,
     json: Option<Mutex<JsonState>>,
 }

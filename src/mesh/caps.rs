@@ -31,7 +31,7 @@
 use std::collections::{HashMap, HashSet};
 
 /// A triangle with an angle at least this large (degrees) is a cap.
-pub const CAP_ANGLE_DEG: f64 = 160.0;
+pub(crate) const CAP_ANGLE_DEG: f64 = 160.0;
 
 /// A cap found while triangulating: triangle `tri` of its slab, whose corner
 /// `apex` (0..3) has the large angle; the other two corners are sharp.

@@ -238,7 +238,7 @@ pub fn finalize(store: &ChunkStore, map: &MergeMap, sink: &mut dyn MeshSink) -> 
 /// [`finalize`], with the triangulation of batches of slabs spread over `pool`
 /// (the output is the same with or without one: slabs are triangulated
 /// independently, then filtered and written in order).
-pub fn finalize_on(
+pub(crate) fn finalize_on(
     store: &ChunkStore,
     map: &MergeMap,
     sink: &mut dyn MeshSink,

@@ -38,12 +38,12 @@ use std::io::BufRead;
 use std::path::{Path, PathBuf};
 
 /// The mesh extensions `crease info` treats as meshes (not volumes).
-pub const MESH_EXTENSIONS: [&str; 5] = ["ply", "off", "obj", "stl", "vtp"];
+pub(crate) const MESH_EXTENSIONS: [&str; 5] = ["ply", "off", "obj", "stl", "vtp"];
 /// The mesh extensions [`inspect_mesh_file`] can read.
-pub const READABLE_EXTENSIONS: [&str; 1] = ["ply"];
+pub(crate) const READABLE_EXTENSIONS: [&str; 1] = ["ply"];
 
 /// True if `path`'s extension (case-insensitive) is a mesh format.
-pub fn is_mesh_path(path: &Path) -> bool {
+pub(crate) fn is_mesh_path(path: &Path) -> bool {
     let ext = extension(path);
     MESH_EXTENSIONS.contains(&ext.as_str())
 }
@@ -324,7 +324,7 @@ pub fn inspect_ply<R: BufRead>(
 
 /// Summarises the mesh file `path`, chosen by extension. Formats crease writes
 /// but cannot read back are an [`Error::Usage`] that says so.
-pub fn inspect_mesh_file(path: &Path, params: &InspectParams) -> Result<MeshSummary> {
+pub(crate) fn inspect_mesh_file(path: &Path, params: &InspectParams) -> Result<MeshSummary> {
     match extension(path).as_str() {
         "ply" => inspect_ply(&mut PlyReader::open(path)?, params),
         ext => Err(Error::Usage(format!(

@@ -38,7 +38,8 @@ pub mod stl;
 pub mod vtp;
 
 pub use chunk::{ChunkStore, Slab};
-pub use finalize::{finalize, finalize_on, triangulate_quad, FinalStats, QuadSplit, RepairParams};
+pub(crate) use finalize::finalize_on;
+pub use finalize::{finalize, FinalStats, RepairParams};
 pub use merge::MergeMap;
 pub use reader::{PlyFormat, PlyHeader, PlyReader, PlyVertex};
 
@@ -55,7 +56,7 @@ pub const CLASS_EDGE: u8 = 1;
 pub const CLASS_CORNER: u8 = 2;
 
 /// Largest vertex count a mesh may have: PLY `int` vertex indices (architecture §3).
-pub const MAX_VERTICES: u64 = i32::MAX as u64;
+pub(crate) const MAX_VERTICES: u64 = i32::MAX as u64;
 
 /// One isosurface vertex as pass 1 writes it: world position and MERGESHARP class.
 ///
@@ -96,7 +97,7 @@ pub trait MeshSink {
 }
 
 /// The mesh file extensions [`create_writer`] understands.
-pub const SUPPORTED_EXTENSIONS: [&str; 5] = ["ply", "off", "obj", "stl", "vtp"];
+pub(crate) const SUPPORTED_EXTENSIONS: [&str; 5] = ["ply", "off", "obj", "stl", "vtp"];
 
 /// What a mesh writer may need besides the destination.
 #[derive(Clone, Debug, Default)]

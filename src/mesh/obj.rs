@@ -9,7 +9,7 @@ use crate::error::Result;
 use std::path::Path;
 
 /// Streams a mesh into an ASCII `.obj` file.
-pub struct ObjWriter {
+pub(crate) struct ObjWriter {
     file: MeshFile,
 }
 

@@ -10,7 +10,7 @@ use crate::error::Result;
 use std::path::Path;
 
 /// Streams a mesh into an ASCII `.off` file.
-pub struct OffWriter {
+pub(crate) struct OffWriter {
     file: MeshFile,
 }
 

@@ -34,7 +34,7 @@ pub fn ply_header(n_vertices: u64, n_triangles: u64) -> String {
 }
 
 /// Streams a mesh into a binary little-endian `.ply` file with `sharp` flags.
-pub struct PlyWriter {
+pub(crate) struct PlyWriter {
     file: MeshFile,
 }
 

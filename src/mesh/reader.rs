@@ -21,9 +21,9 @@ use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
 /// Longest header accepted (bytes); real headers are a few hundred.
-pub const MAX_HEADER_BYTES: u64 = 1 << 20;
+pub(crate) const MAX_HEADER_BYTES: u64 = 1 << 20;
 /// Most vertices accepted in one face (fan-split faces are buffered).
-pub const MAX_FACE_VERTICES: u64 = 1 << 20;
+pub(crate) const MAX_FACE_VERTICES: u64 = 1 << 20;
 /// Longest ASCII token accepted.
 const MAX_TOKEN: usize = 512;
 

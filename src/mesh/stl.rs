@@ -21,14 +21,14 @@ use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
 /// Bytes of the STL header.
-pub const HEADER_BYTES: usize = 80;
+pub(crate) const HEADER_BYTES: usize = 80;
 /// Bytes of one STL triangle record.
-pub const RECORD_BYTES: usize = 50;
+pub(crate) const RECORD_BYTES: usize = 50;
 
 /// The 80-byte header naming the solid: `crease: NAME`, cut at a character
 /// boundary if too long, padded with spaces. It never starts with `solid`, so
 /// readers cannot mistake the file for ASCII STL.
-pub fn stl_header(name: &str) -> [u8; HEADER_BYTES] {
+pub(crate) fn stl_header(name: &str) -> [u8; HEADER_BYTES] {
     let mut text = format!("crease: {name}");
     while text.len() > HEADER_BYTES {
         text.pop();
@@ -40,7 +40,7 @@ pub fn stl_header(name: &str) -> [u8; HEADER_BYTES] {
 
 /// The unit normal of the triangle (a, b, c) by the right-hand rule, computed in
 /// f64; (0, 0, 0) when it has no area (or a coordinate is not finite).
-pub fn unit_normal(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> [f32; 3] {
+pub(crate) fn unit_normal(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> [f32; 3] {
     let d = |p: [f32; 3]| [0, 1, 2].map(|k| f64::from(p[k]) - f64::from(a[k]));
     let (u, v) = (d(b), d(c));
     let n = [
@@ -57,7 +57,7 @@ pub fn unit_normal(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> [f32; 3] {
 }
 
 /// Streams a mesh into a binary `.stl` file.
-pub struct StlWriter {
+pub(crate) struct StlWriter {
     file: MeshFile,
     name: String,
     temp_dir: Option<PathBuf>,

@@ -201,7 +201,7 @@ pub(crate) fn header(
 
 /// Streams a mesh into a `.vtp` file (VTK XML PolyData, appended raw binary)
 /// with the `sharp` class as UInt8 point data.
-pub struct VtpWriter {
+pub(crate) struct VtpWriter {
     file: MeshFile,
     temp_dir: Option<PathBuf>,
     /// The `sharp` bytes until all positions are written (`None` before

@@ -30,7 +30,7 @@ use super::geometry::Part;
 use super::smooth::{ball, GaussHermite, Smooth};
 
 /// The Gaussian's reach, in σ: beyond it a part's contribution is 0 or 1 to 6e-16.
-pub const WINDOW: f64 = 8.0;
+pub(crate) const WINDOW: f64 = 8.0;
 
 /// Panel width (in σ), nodes per panel and Gaussian window (in σ) of the
 /// octahedron's 2-D quadrature.
@@ -115,7 +115,7 @@ pub(crate) fn composite(
 /// The radial factor of a blurred cylinder: D(ρ), the mass of a 2-D Gaussian of
 /// width σ centred at distance ρ from the centre of a disc of radius R.
 #[derive(Clone, Debug)]
-pub struct DiscProfile {
+pub(crate) struct DiscProfile {
     radius: f64,
     sigma: f64,
     /// First table node (ρ) and spacing.
@@ -238,7 +238,7 @@ fn interval(q: f64, lo: f64, hi: f64, s: f64) -> (f64, f64) {
 
 /// A part with whatever it precomputes for blurring.
 #[derive(Clone, Debug)]
-pub enum Blurred {
+pub(crate) enum Blurred {
     /// The box `lo ≤ q ≤ hi`.
     Box { lo: [f64; 3], hi: [f64; 3] },
     /// The cylinder z0 ≤ z ≤ z1 about (x, y) = `center`, of the radial profile `disc`.

@@ -18,7 +18,7 @@ use super::erf::{phi, Phi, Phi_interval, FRAC_1_SQRT_2PI};
 use super::geometry::{add, cross, dot, norm, scale, sub};
 
 /// A face plane: outward unit normal and offset, n · q ≤ h inside.
-pub type Plane = ([f64; 3], f64);
+pub(crate) type Plane = ([f64; 3], f64);
 
 /// A vertex of a convex polyhedron and the planes through it.
 #[derive(Clone, Debug)]
@@ -164,7 +164,7 @@ pub fn signed_distance(q: [f64; 3], planes: &[Plane], faces: &[Vec<[f64; 3]>]) -
 /// A convex polyhedron prepared for blurring: its planes, the projections of its
 /// edges onto (x, y) and the x of every vertex of that arrangement.
 #[derive(Clone, Debug)]
-pub struct ConvexBlur {
+pub(crate) struct ConvexBlur {
     planes: Vec<Plane>,
     /// Projected edges with x0 < x1 (edges parallel to z project to points and
     /// are left out; their x is among the events).

@@ -17,7 +17,7 @@
 /// 1/√π.
 const FRAC_1_SQRT_PI: f64 = 0.564_189_583_547_756_3;
 /// 1/√(2π), the peak of the standard normal density.
-pub const FRAC_1_SQRT_2PI: f64 = 0.398_942_280_401_432_7;
+pub(crate) const FRAC_1_SQRT_2PI: f64 = 0.398_942_280_401_432_7;
 
 // Cody's coefficients, first interval |x| ≤ 0.46875: erf(x) = x·A(x²)/B(x²).
 const A: [f64; 5] = [
@@ -151,19 +151,19 @@ pub fn erfc(x: f64) -> f64 {
 /// The standard normal distribution function Φ(x) = P(Z ≤ x), accurate in
 /// relative terms in the lower tail.
 #[allow(non_snake_case)]
-pub fn Phi(x: f64) -> f64 {
+pub(crate) fn Phi(x: f64) -> f64 {
     0.5 * erfc(-x * std::f64::consts::FRAC_1_SQRT_2)
 }
 
 /// The standard normal density φ(x) = exp(−x²/2)/√(2π).
-pub fn phi(x: f64) -> f64 {
+pub(crate) fn phi(x: f64) -> f64 {
     FRAC_1_SQRT_2PI * (-0.5 * x * x).exp()
 }
 
 /// Φ(b) − Φ(a) for a ≤ b, the probability of a standard normal in [a, b],
 /// computed on the side of zero where it does not cancel.
 #[allow(non_snake_case)]
-pub fn Phi_interval(a: f64, b: f64) -> f64 {
+pub(crate) fn Phi_interval(a: f64, b: f64) -> f64 {
     if a > 0.0 {
         Phi(-a) - Phi(-b)
     } else {
@@ -174,7 +174,7 @@ pub fn Phi_interval(a: f64, b: f64) -> f64 {
 /// Nodes and weights of an n-point Gauss–Legendre rule on [−1, 1], computed once
 /// by Newton's iteration on the Legendre polynomial (accurate to ~1e-15).
 #[derive(Clone, Debug)]
-pub struct GaussLegendre {
+pub(crate) struct GaussLegendre {
     /// Nodes in (−1, 1), ascending.
     pub nodes: Vec<f64>,
     /// Weights, summing to 2.

@@ -30,12 +30,12 @@ use super::geometry::{cross, dot, norm, scale, sub};
 const REACH: f64 = 7.0;
 
 /// Amplitudes of the blob's two bumps (degree 2 zonal, degree 3 sectoral).
-pub const BLOB_BUMPS: [f64; 2] = [0.15, 0.1];
+pub(crate) const BLOB_BUMPS: [f64; 2] = [0.15, 0.1];
 
 /// Nodes and weights of an n-point Gauss–Hermite rule for E[f(Z)], Z ~ N(0, 1)
 /// (Golub–Welsch: the eigenvalues of the Jacobi matrix of the Hermite polynomials).
 #[derive(Clone, Debug)]
-pub struct GaussHermite {
+pub(crate) struct GaussHermite {
     /// Nodes, ascending.
     pub nodes: Vec<f64>,
     /// Weights, summing to 1.
@@ -403,7 +403,7 @@ fn illinois(f: &impl Fn(f64) -> f64, mut a: f64, mut b: f64, mut fa: f64, mut fb
 /// Signed distance to the ellipsoid Σ(q_i/a_i)² ≤ 1: the nearest point is
 /// x_i = a_i² y_i/(t + a_i²) (y = |q|) with t the largest root of
 /// Σ(a_i y_i/(t + a_i²))² = 1, found by bisection in s = t + a_min².
-pub fn ellipsoid_distance(q: [f64; 3], a: [f64; 3]) -> f64 {
+pub(crate) fn ellipsoid_distance(q: [f64; 3], a: [f64; 3]) -> f64 {
     let y = q.map(f64::abs);
     let inside = (0..3).map(|i| (y[i] / a[i]).powi(2)).sum::<f64>() < 1.0;
     let k = (0..3).min_by(|&i, &j| a[i].total_cmp(&a[j])).unwrap_or(0);

@@ -150,7 +150,7 @@ pub fn volume_bytes(
 }
 
 /// Checks that every spacing is a finite positive number.
-pub fn check_spacing(spacing: [f64; 3]) -> std::result::Result<(), String> {
+pub(crate) fn check_spacing(spacing: [f64; 3]) -> std::result::Result<(), String> {
     for (axis, &s) in ["x", "y", "z"].iter().zip(spacing.iter()) {
         if !(s.is_finite() && s > 0.0) {
             return Err(format!(
@@ -164,7 +164,7 @@ pub fn check_spacing(spacing: [f64; 3]) -> std::result::Result<(), String> {
 /// What the header of a NRRD or MetaImage file says about its volume, before
 /// the `--spacing` flag and the defaults (spacing 1, origin 0) apply.
 #[derive(Clone, Debug)]
-pub struct HeaderVolume<'a> {
+pub(crate) struct HeaderVolume<'a> {
     /// The header file as the user named it.
     pub path: &'a str,
     /// Human-readable format (`NRRD (detached, gzip)`, ...).
@@ -206,7 +206,7 @@ impl HeaderVolume<'_> {
 }
 
 /// Opens the samples described by `spec` as a stream of z-slices for `info`.
-pub fn open_data(
+pub(crate) fn open_data(
     info: VolumeInfo,
     spec: &DataSpec,
     opts: &OpenOptions,
@@ -265,7 +265,7 @@ fn decoder_for(codec: Codec, reader: BufReader<File>, path: &Path) -> Result<Box
 
 /// A data file named by the header at `header`: relative names are relative
 /// to the header's directory, absolute names stay as they are.
-pub fn resolve_data_file(header: &str, name: &str) -> PathBuf {
+pub(crate) fn resolve_data_file(header: &str, name: &str) -> PathBuf {
     let n = Path::new(name);
     if n.is_absolute() {
         return n.to_path_buf();
@@ -278,7 +278,7 @@ pub fn resolve_data_file(header: &str, name: &str) -> PathBuf {
 
 /// Opens `path` for reading; a missing file or a directory is bad input, not
 /// an I/O failure.
-pub fn open_existing(path: &Path, named_by: Option<&str>) -> Result<File> {
+pub(crate) fn open_existing(path: &Path, named_by: Option<&str>) -> Result<File> {
     if path.is_dir() {
         return Err(Error::input(path, "is a directory, not a volume file"));
     }

@@ -68,7 +68,7 @@ pub const GAP_TOLERANCE: f64 = 0.01;
 const DRIFT_TOLERANCE_PX: f64 = 0.1;
 
 /// True if the file starts with a DICOM Part 10 preamble (`DICM` at byte 128).
-pub fn has_dicom_magic(path: &Path) -> bool {
+pub(crate) fn has_dicom_magic(path: &Path) -> bool {
     let Ok(file) = std::fs::File::open(path) else {
         return false;
     };
@@ -82,7 +82,7 @@ pub fn has_dicom_magic(path: &Path) -> bool {
 /// True if `path` is a DICOM input: a `.dcm` file or a file with the DICOM
 /// marker, or a directory or glob whose files hold no TIFF name and at least
 /// one DICOM file (a TIFF stack keeps its meaning).
-pub fn is_dicom_input(path: &str) -> bool {
+pub(crate) fn is_dicom_input(path: &str) -> bool {
     let p = Path::new(path);
     if p.is_file() {
         let lower = path.to_ascii_lowercase();
@@ -342,7 +342,7 @@ fn floats<const N: usize>(obj: &DefaultDicomObject, tag: Tag) -> Option<[f64; N]
 }
 
 /// Opens a DICOM input as a stream of z-slices (see the module docs).
-pub fn open_dicom(path: &str, layout: &RawLayout) -> Result<Box<dyn SliceSource>> {
+pub(crate) fn open_dicom(path: &str, layout: &RawLayout) -> Result<Box<dyn SliceSource>> {
     let mut scan = scan(path)?;
     let chosen = choose_series(path, &scan, layout.series.as_deref())?;
     let slices = scan.series.remove(&chosen).unwrap_or_default();
@@ -790,7 +790,7 @@ fn output_dtype(bits_stored: u16, signed: bool, slices: &[SliceHeader]) -> Dtype
 }
 
 /// A DICOM series, one file read and decoded per slice.
-pub struct DicomSource {
+pub(crate) struct DicomSource {
     info: VolumeInfo,
     slices: Vec<SliceHeader>,
     z: usize,
@@ -902,7 +902,7 @@ fn rescale_into(data: &[u8], h: &SliceHeader, out: &mut [f32]) {
 /// the first two files fix the image format and the slice gap, and every
 /// later file must continue the stack (same format and orientation, the
 /// next position along the normal).
-pub struct DicomFollower {
+pub(crate) struct DicomFollower {
     first: SliceHeader,
     normal: [f64; 3],
     /// Depth along the normal of the first slice, and the gap.

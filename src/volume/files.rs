@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 /// True if the file-name part of `path` holds a glob wildcard (`*` or `?`)
 /// and no file of that literal name exists.
-pub fn is_glob(path: &str) -> bool {
+pub(crate) fn is_glob(path: &str) -> bool {
     let name = Path::new(path)
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -122,7 +122,11 @@ fn list_dir(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<PathBuf>> {
 /// (`what` names them in messages, e.g. `.tif/.tiff`); a pattern gives the
 /// files of its directory whose names match it. No match is an input error
 /// naming the directory or the pattern.
-pub fn stack_files(path: &str, what: &str, ext_ok: impl Fn(&str) -> bool) -> Result<Vec<PathBuf>> {
+pub(crate) fn stack_files(
+    path: &str,
+    what: &str,
+    ext_ok: impl Fn(&str) -> bool,
+) -> Result<Vec<PathBuf>> {
     let p = Path::new(path);
     if p.is_dir() {
         let files = list_dir(p, |n| ext_ok(&n.to_ascii_lowercase()))?;

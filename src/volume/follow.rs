@@ -65,7 +65,7 @@ impl Default for FollowParams {
 }
 
 /// Opens `path` to be followed as it is written (see the module docs).
-pub fn open_follow(
+pub(crate) fn open_follow(
     path: &str,
     layout: &RawLayout,
     params: &FollowParams,

@@ -184,7 +184,7 @@ fn parse_dims(s: &str) -> Msg<[usize; 3]> {
 }
 
 /// The MetaImage `ElementType`.
-pub fn meta_dtype(t: &str) -> Msg<Dtype> {
+pub(crate) fn meta_dtype(t: &str) -> Msg<Dtype> {
     Ok(match t.to_ascii_uppercase().as_str() {
         "MET_UCHAR" => Dtype::U8,
         "MET_CHAR" => Dtype::I8,
@@ -336,7 +336,7 @@ fn expand_pattern(tokens: &[&str], nz: usize) -> Msg<Vec<String>> {
 
 /// Formats `n` into `pattern`'s one `%d` / `%i` conversion (flags `0`,
 /// width); `%%` is a literal `%`.
-pub fn printf_int(pattern: &str, n: i64) -> Msg<String> {
+pub(crate) fn printf_int(pattern: &str, n: i64) -> Msg<String> {
     let mut out = String::new();
     let mut chars = pattern.chars().peekable();
     let mut used = false;

@@ -224,7 +224,7 @@ fn parse_dimension(v: Option<&str>) -> Msg<usize> {
 }
 
 /// The NRRD `type` field, in any of its spellings.
-pub fn nrrd_dtype(t: &str) -> Msg<Dtype> {
+pub(crate) fn nrrd_dtype(t: &str) -> Msg<Dtype> {
     let norm = t.split_whitespace().collect::<Vec<_>>().join(" ");
     Ok(match norm.to_ascii_lowercase().as_str() {
         "uchar" | "unsigned char" | "uint8" | "uint8_t" => Dtype::U8,

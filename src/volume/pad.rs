@@ -105,7 +105,7 @@ pub fn close_background(iso: f32, stats: &StatsSummary) -> f32 {
 /// faces whose ends lie on opposite sides of the isovalue: where the
 /// surface leaves the volume (0 = the mesh is closed at the boundary).
 /// NaN counts as below the isovalue, as everywhere.
-pub struct BoundaryProbe {
+pub(crate) struct BoundaryProbe {
     inner: Box<dyn SliceSource>,
     iso: f32,
     /// The previous slice (for the z edges on the side faces).

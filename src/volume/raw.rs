@@ -46,7 +46,7 @@ fn codec_of(path: &str) -> Codec {
 }
 
 /// Opens a raw file (plain, `*.zst` or `*.gz`) described by `layout`.
-pub fn open_raw(
+pub(crate) fn open_raw(
     path: &str,
     layout: &RawLayout,
     opts: &OpenOptions,
@@ -71,7 +71,7 @@ pub fn open_raw(
 }
 
 /// Opens stdin as a raw stream described by `layout`, decoded slice by slice.
-pub fn open_stdin(layout: &RawLayout, opts: &OpenOptions) -> Result<Box<dyn SliceSource>> {
+pub(crate) fn open_stdin(layout: &RawLayout, opts: &OpenOptions) -> Result<Box<dyn SliceSource>> {
     let info = layout_info("-", layout, "raw (stdin)")?;
     let spec = DataSpec {
         file: DataFile::Stdin,

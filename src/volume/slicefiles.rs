@@ -20,7 +20,7 @@ use std::io::{self, BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 /// One file per z-slice, read in turn.
-pub struct SliceFilesSource {
+pub(crate) struct SliceFilesSource {
     info: VolumeInfo,
     files: Vec<PathBuf>,
     skip: Skip,
@@ -33,7 +33,7 @@ pub struct SliceFilesSource {
 
 /// Opens `files` (one per z-slice of `info`, named by the header `named_by`)
 /// as a stream of z-slices, after checking each file.
-pub fn open_slice_files(
+pub(crate) fn open_slice_files(
     info: VolumeInfo,
     files: Vec<PathBuf>,
     skip: Skip,

@@ -262,7 +262,7 @@ impl VolumeStats {
 /// its side. This is robust to the isolated spikes that exact, noise-free data
 /// put in the transition range, where the most prominent local maxima are not
 /// the two materials. `None` if one side is empty.
-pub fn two_peaks(hist: &[u64]) -> Option<(usize, usize)> {
+pub(crate) fn two_peaks(hist: &[u64]) -> Option<(usize, usize)> {
     let n = hist.len();
     if n < 3 {
         return None;

@@ -10,7 +10,7 @@ use std::path::Path;
 
 /// The most header bytes read before parsing. An attached header longer than
 /// this is refused as "no end of header found".
-pub const HEADER_LIMIT: usize = 1 << 20;
+pub(crate) const HEADER_LIMIT: usize = 1 << 20;
 
 /// Reads the first `limit` bytes of `path` (fewer if the file is shorter) and
 /// returns them with the file's total size.
@@ -82,7 +82,7 @@ impl<'a> Iterator for Lines<'a> {
 
 /// The line as text, or an error if it holds bytes no text header has
 /// (invalid UTF-8, NUL and other control characters except tab).
-pub fn line_text<'a>(line: &Line<'a>) -> std::result::Result<&'a str, String> {
+pub(crate) fn line_text<'a>(line: &Line<'a>) -> std::result::Result<&'a str, String> {
     let bad = line
         .bytes
         .iter()
@@ -99,7 +99,7 @@ pub fn line_text<'a>(line: &Line<'a>) -> std::result::Result<&'a str, String> {
 }
 
 /// Parses whitespace-separated non-negative integers for field `what`.
-pub fn parse_usizes(s: &str, what: &str) -> std::result::Result<Vec<usize>, String> {
+pub(crate) fn parse_usizes(s: &str, what: &str) -> std::result::Result<Vec<usize>, String> {
     s.split_whitespace()
         .map(|t| {
             t.parse::<usize>().map_err(|_| {
@@ -110,7 +110,7 @@ pub fn parse_usizes(s: &str, what: &str) -> std::result::Result<Vec<usize>, Stri
 }
 
 /// Parses whitespace-separated numbers (`nan` allowed; checked by the caller).
-pub fn parse_f64s(s: &str, what: &str) -> std::result::Result<Vec<f64>, String> {
+pub(crate) fn parse_f64s(s: &str, what: &str) -> std::result::Result<Vec<f64>, String> {
     s.split_whitespace()
         .map(|t| {
             t.parse::<f64>()
@@ -120,7 +120,7 @@ pub fn parse_f64s(s: &str, what: &str) -> std::result::Result<Vec<f64>, String> 
 }
 
 /// Parses exactly three whitespace-separated finite numbers for field `what`.
-pub fn parse_triple(s: &str, what: &str) -> std::result::Result<[f64; 3], String> {
+pub(crate) fn parse_triple(s: &str, what: &str) -> std::result::Result<[f64; 3], String> {
     let v = parse_f64s(s, what)?;
     if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
         return Err(format!(
@@ -132,7 +132,7 @@ pub fn parse_triple(s: &str, what: &str) -> std::result::Result<[f64; 3], String
 }
 
 /// Parses a NRRD vector `(a,b,c)` of any length into its finite components.
-pub fn parse_paren_vector(s: &str, what: &str) -> std::result::Result<Vec<f64>, String> {
+pub(crate) fn parse_paren_vector(s: &str, what: &str) -> std::result::Result<Vec<f64>, String> {
     let t = s.trim();
     let inner = t
         .strip_prefix('(')
@@ -154,7 +154,7 @@ pub fn parse_paren_vector(s: &str, what: &str) -> std::result::Result<Vec<f64>, 
 
 /// Splits a NRRD list of vectors and `none`s: `none (1,0,0) (0, 1, 0)` gives
 /// `["none", "(1,0,0)", "(0, 1, 0)"]` (spaces inside parentheses allowed).
-pub fn split_vector_list(s: &str) -> std::result::Result<Vec<&str>, String> {
+pub(crate) fn split_vector_list(s: &str) -> std::result::Result<Vec<&str>, String> {
     let mut items = Vec::new();
     let mut rest = s.trim_start();
     while !rest.is_empty() {
@@ -172,7 +172,7 @@ pub fn split_vector_list(s: &str) -> std::result::Result<Vec<&str>, String> {
 }
 
 /// A short printable rendering of possibly binary bytes, for messages.
-pub fn escape_prefix(bytes: &[u8], max: usize) -> String {
+pub(crate) fn escape_prefix(bytes: &[u8], max: usize) -> String {
     bytes
         .iter()
         .take(max)

@@ -41,7 +41,7 @@ const NATIVE: Endian = if cfg!(target_endian = "big") {
 };
 
 /// True for the names a TIFF stack is made of (`.tif`, `.tiff`, any case).
-pub fn is_tiff_name(name: &str) -> bool {
+pub(crate) fn is_tiff_name(name: &str) -> bool {
     let n = name.to_ascii_lowercase();
     n.ends_with(".tif") || n.ends_with(".tiff")
 }
@@ -71,7 +71,7 @@ enum Layout {
 }
 
 /// A TIFF stack or multi-page TIFF, read one slice at a time.
-pub struct TiffSource {
+pub(crate) struct TiffSource {
     info: VolumeInfo,
     layout: Layout,
     /// The first slice's format, which every slice must have.
@@ -85,7 +85,7 @@ pub struct TiffSource {
 
 /// Opens a TIFF input: a `.tif`/`.tiff` file, a directory of them, or a glob
 /// pattern such as `scan/slice_*.tif`. `layout.spacing` overrides the tags.
-pub fn open_tiff(path: &str, layout: &RawLayout) -> Result<Box<dyn SliceSource>> {
+pub(crate) fn open_tiff(path: &str, layout: &RawLayout) -> Result<Box<dyn SliceSource>> {
     let p = Path::new(path);
     let files = if p.is_file() {
         vec![p.to_path_buf()]
@@ -476,7 +476,7 @@ impl SliceSource for TiffSource {
 /// (which meets the files one by one): its size and sample type fix every
 /// later file's ([`read_slice_file`]).
 #[derive(Clone, Debug)]
-pub struct SliceFile {
+pub(crate) struct SliceFile {
     first: PageFormat,
     /// Width × height.
     pub size: [usize; 2],
@@ -490,7 +490,7 @@ pub struct SliceFile {
 
 /// Reads the format of the slice file `file` (`layout.spacing` overrides
 /// its tags), as the first slice of a followed stack.
-pub fn slice_file(file: &Path, layout: &RawLayout) -> Result<SliceFile> {
+pub(crate) fn slice_file(file: &Path, layout: &RawLayout) -> Result<SliceFile> {
     let mut dec = open_decoder(file, None)?;
     let first = page_format(&mut dec, file, None)?;
     let compression = compression_name(&mut dec);
@@ -506,7 +506,7 @@ pub fn slice_file(file: &Path, layout: &RawLayout) -> Result<SliceFile> {
 
 /// Decodes the single-page slice file `file` into `out`, which must have the
 /// first slice's size and sample type (`buf` is reused between calls).
-pub fn read_slice_file(
+pub(crate) fn read_slice_file(
     file: &Path,
     first: &SliceFile,
     buf: &mut Vec<u8>,

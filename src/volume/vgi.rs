@@ -173,7 +173,7 @@ fn parse_size(v: &str) -> Msg<[usize; 3]> {
 }
 
 /// The sample type from `Datatype` and `BitsPerElement` (either may be absent).
-pub fn vgi_dtype(datatype: Option<&str>, bits: Option<&str>) -> Msg<Dtype> {
+pub(crate) fn vgi_dtype(datatype: Option<&str>, bits: Option<&str>) -> Msg<Dtype> {
     let bits = bits
         .map(|b| {
             b.parse::<u32>()
