@@ -67,8 +67,11 @@
 //! `score`, `render`, `pipeline`, ...) are `#[doc(hidden)]`: the integration
 //! tests, benches, fuzz targets and the Python crate drive the stages one by
 //! one through them, so they stay reachable, but their interfaces change
-//! with the algorithms and are not API. What no code outside the crate uses
-//! is `pub(crate)`.
+//! with the algorithms and are not API. Inside them, what no code outside
+//! the crate names is `pub(crate)`, except where a public signature or doc
+//! link names it; `dmc`, `grad`, `sharp`, `render` and `score` still have
+//! `pub` items that only their unit tests or the CLI's own `pub` signatures
+//! use (left for the passes that refactor those modules).
 //!
 //! **The command line is in the library**, as the hidden module `cli`;
 //! `src/main.rs` only installs the signal and out-of-memory handlers and
