@@ -27,6 +27,7 @@ use crate::error::{Error, Result};
 use crate::geom::{cross, dot};
 use std::collections::{HashMap, VecDeque};
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
+use std::path::Path;
 
 /// Bytes buffered between the triangle records and their zstd stream.
 const SPOOL_BUFFER: usize = 1 << 16;
@@ -36,6 +37,46 @@ const TRIANGLE_ZSTD_LEVEL: i32 = 1;
 /// merging: quads reach slabs z±1, and a merged vertex's target may lie two
 /// slabs from it (the selection lets a cube join a cover up to two slabs away).
 pub const WINDOW_REACH: usize = 3;
+
+/// Pass-1 records as the final pass reads them, slab by slab: the
+/// [`ChunkStore`] of a run in one process, or the slab parts of a run cut into
+/// steps (`crate::pipeline::steps`), read as one store. Slab z's vertices have
+/// the consecutive global ids `base(z) ..`; quads hold global ids.
+pub trait SlabRecords: Sync {
+    /// Number of slabs.
+    fn n_slabs(&self) -> usize;
+    /// Global id of slab `z`'s first vertex (`None` beyond the last slab).
+    fn base(&self, z: usize) -> Option<u64>;
+    /// Vertices of all slabs.
+    fn total_vertices(&self) -> u64;
+    /// Decodes slab `z`'s vertices into `out` (cleared first).
+    fn read_vertices_into(&self, z: usize, out: &mut Vec<VertexRecord>) -> Result<()>;
+    /// Decodes slab `z`'s quads into `out` (cleared first).
+    fn read_quads_into(&self, z: usize, out: &mut Vec<QuadRecord>) -> Result<()>;
+    /// Where the final pass's scratch files go (`None`: the system temp dir).
+    fn temp_dir(&self) -> Option<&Path>;
+}
+
+impl SlabRecords for ChunkStore {
+    fn n_slabs(&self) -> usize {
+        ChunkStore::n_slabs(self)
+    }
+    fn base(&self, z: usize) -> Option<u64> {
+        ChunkStore::base(self, z)
+    }
+    fn total_vertices(&self) -> u64 {
+        ChunkStore::total_vertices(self)
+    }
+    fn read_vertices_into(&self, z: usize, out: &mut Vec<VertexRecord>) -> Result<()> {
+        ChunkStore::read_vertices_into(self, z, out)
+    }
+    fn read_quads_into(&self, z: usize, out: &mut Vec<QuadRecord>) -> Result<()> {
+        ChunkStore::read_quads_into(self, z, out)
+    }
+    fn temp_dir(&self) -> Option<&Path> {
+        ChunkStore::temp_dir(self)
+    }
+}
 
 /// What the final pass wrote and removed (the report's `mesh` fields).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
@@ -238,7 +279,7 @@ pub fn finalize(store: &ChunkStore, map: &MergeMap, sink: &mut dyn MeshSink) -> 
 /// (the output is the same with or without one: slabs are triangulated
 /// independently, then filtered and written in order).
 pub fn finalize_on(
-    store: &ChunkStore,
+    store: &dyn SlabRecords,
     map: &MergeMap,
     sink: &mut dyn MeshSink,
     pool: Option<&rayon::ThreadPool>,
@@ -260,7 +301,7 @@ pub fn finalize_on(
 
 /// Output vertex count, after checking the map against the store and the
 /// 2^31−1 limit of PLY int indices.
-fn check_counts(store: &ChunkStore, map: &MergeMap) -> Result<u64> {
+fn check_counts(store: &dyn SlabRecords, map: &MergeMap) -> Result<u64> {
     let total = store.total_vertices();
     if let Some(max) = map.max_id().filter(|&m| m >= total) {
         return Err(Error::Other(format!(
@@ -442,7 +483,7 @@ pub(super) fn vertex_set(t: [u32; 3]) -> ([u32; 3], bool) {
 
 /// Sweep 1: every slab's quads → compact triangles on the spool.
 fn triangulate_all(
-    store: &ChunkStore,
+    store: &dyn SlabRecords,
     map: &MergeMap,
     spool: &mut TriangleSpool,
     stats: &mut FinalStats,
@@ -497,7 +538,7 @@ fn triangulate_all(
 /// Triangulates the batch of slabs from `z0` into `parts` (in parallel when
 /// there is a pool), after sliding `window` to what its quads reach.
 fn triangulate_batch(
-    store: &ChunkStore,
+    store: &dyn SlabRecords,
     map: &MergeMap,
     window: &mut VertexWindow,
     z0: usize,
@@ -738,7 +779,7 @@ fn write_slab_triangles(
 
 /// Maps and splits slab z's quads (the window must hold slabs z ± WINDOW_REACH).
 fn triangulate_slab(
-    store: &ChunkStore,
+    store: &dyn SlabRecords,
     z: usize,
     map: &MergeMap,
     window: &VertexWindow,
@@ -844,7 +885,7 @@ fn out_of_window(q: &QuadRecord, id: u64, z: usize) -> Error {
 /// class overrides. A flipped cap's apex keeps its MERGESHARP class: the
 /// class tells the geometry, never what a count needs (marking it sharp
 /// changed the sweep's degree error by 0.7 %).
-fn write_vertices(store: &ChunkStore, map: &MergeMap, sink: &mut dyn MeshSink) -> Result<()> {
+fn write_vertices(store: &dyn SlabRecords, map: &MergeMap, sink: &mut dyn MeshSink) -> Result<()> {
     let mut merged = map.sources().peekable();
     let mut overrides = map.overrides().peekable();
     let mut buf = Vec::new();
@@ -876,7 +917,7 @@ struct VertexWindow {
 impl VertexWindow {
     /// Makes the window hold slabs max(0, first − R) ..= min(last + R, end)
     /// with R = [`WINDOW_REACH`]: what the quads of slabs first ..= last reach.
-    fn advance(&mut self, store: &ChunkStore, first: usize, last: usize) -> Result<()> {
+    fn advance(&mut self, store: &dyn SlabRecords, first: usize, last: usize) -> Result<()> {
         let lo = first.saturating_sub(WINDOW_REACH);
         let mut spare = Vec::new();
         while self.slabs.front().is_some_and(|s| s.0 < lo) {
@@ -917,7 +958,7 @@ struct TriangleSpool {
 }
 
 impl TriangleSpool {
-    fn create(store: &ChunkStore) -> Result<Self> {
+    fn create(store: &dyn SlabRecords) -> Result<Self> {
         let file = ScratchFile::create(store.temp_dir(), "triangles")?;
         let handle = file
             .file()

@@ -3,15 +3,35 @@
 
 use super::*;
 
-/// The merge map: every vertex of a covered cube → the covering selected
-/// vertex; completed corners moved to their point, as corners; unselected,
-/// uncovered candidates (if the selection lists them) moved back to their
-/// crossing centroid, as smooth vertices.
-pub(super) fn build_merge_map(
+/// The merge map's entries, as the selection step hands them to the final
+/// pass (and a slab run writes them to its work directory): what
+/// [`MergeMap::from_pairs`] and [`MergeMap::with_moves`] build the map from.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(super) struct MergeEntries {
+    /// (merged vertex, its target).
+    pub(super) pairs: Vec<(u64, u64)>,
+    /// (vertex, class it is written with).
+    pub(super) classes: Vec<(u64, u8)>,
+    /// (vertex, world position it is written at).
+    pub(super) moved: Vec<(u64, [f32; 3])>,
+}
+
+impl MergeEntries {
+    /// The merge map.
+    pub(super) fn build(self) -> Result<MergeMap> {
+        MergeMap::from_pairs(self.pairs, self.classes)?.with_moves(self.moved)
+    }
+}
+
+/// The merge map's entries: every vertex of a covered cube → the covering
+/// selected vertex; completed corners moved to their point, as corners;
+/// unselected, uncovered candidates (if the selection lists them) moved back
+/// to their crossing centroid, as smooth vertices.
+pub(super) fn merge_entries(
     selection: &crate::sharp::select::Selection,
     near: &[NearCube],
     grid: &Grid,
-) -> Result<MergeMap> {
+) -> MergeEntries {
     let mut pairs = Vec::new();
     for c in near {
         if let Some(&target) = selection.cover.get(&c.key) {
@@ -35,7 +55,11 @@ pub(super) fn build_merge_map(
         classes.push((m.0, crate::mesh::CLASS_SMOOTH));
         moved.push(m);
     }
-    MergeMap::from_pairs(pairs, classes)?.with_moves(moved)
+    MergeEntries {
+        pairs,
+        classes,
+        moved,
+    }
 }
 
 /// A world-space direction as a unit direction in τ-space (0 stays 0).

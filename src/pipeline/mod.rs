@@ -49,6 +49,7 @@ mod memory;
 mod merge;
 mod pass1;
 mod reader;
+pub mod steps;
 
 use memory::*;
 pub use memory::{
@@ -302,15 +303,55 @@ fn check_scalar(path: &str, components: usize) -> Result<()> {
 /// The whole extraction: pass 1 over the volume, selection, final pass.
 ///
 /// `gradients`, if given, is a gradient file (3 components, same dims) used
-/// instead of computing RELIABLEGRAD.
+/// instead of computing RELIABLEGRAD. These are the steps of
+/// [`steps`](crate::pipeline::steps) in one process, the volume one slab part:
+/// the same pass 1, selection and final pass, with the records in a
+/// temporary chunk store instead of a part file.
 pub fn extract(
     src: &mut dyn SliceSource,
-    mut gradients: Option<&mut dyn SliceSource>,
+    gradients: Option<&mut dyn SliceSource>,
     params: &ExtractParams,
     sink: &mut dyn MeshSink,
 ) -> Result<ExtractReport> {
     let t_all = Instant::now();
     let info = src.info().clone();
+    let run_params = check_run(&info, gradients.as_deref(), params)?;
+    let grid = info.grid;
+    let store = RecordStore::Chunks(ChunkStore::create(params.temp_dir.as_deref())?);
+    let owned = 0..grid.dims[2].saturating_sub(1);
+    let out = run_pass1(src, gradients, &run_params, owned, store)?;
+    let RecordStore::Chunks(store) = out.store else {
+        return Err(Error::Other("internal: pass 1 lost its chunk store".into()));
+    };
+    let mut report = out.report;
+    let entries = select_entries(&out.table, &out.near, &grid, params, &mut report)?;
+    drop(out.table);
+    drop(out.near);
+    let merge_map = entries.build()?;
+    report.mesh.merged = merge_map.sources().count() as u64;
+    report.peak_rss_after.select = crate::sysinfo::peak_rss_bytes();
+    report.chunk_store_bytes = store.stored_bytes();
+    final_pass(
+        &store,
+        &merge_map,
+        sink,
+        out.pool.as_deref(),
+        params,
+        &mut report,
+    )?;
+    report.timings_s.total = t_all.elapsed().as_secs_f64();
+    Ok(report)
+}
+
+/// The checks of every run before pass 1 (a scalar input, a finite isovalue,
+/// valid gradient parameters, a gradient file on the same grid); returns the
+/// parameters pass 1 runs with (dual contouring positions from the cube's
+/// own corners).
+fn check_run(
+    info: &crate::grid::VolumeInfo,
+    gradients: Option<&dyn SliceSource>,
+    params: &ExtractParams,
+) -> Result<ExtractParams> {
     check_scalar(&info.path, info.components)?;
     if !params.iso.is_finite() {
         return Err(Error::Usage(format!(
@@ -320,8 +361,7 @@ pub fn extract(
     }
     params.grad.validate()?;
     let grid = info.grid;
-    if let Some(g) = gradients.as_deref() {
-        let gi = g.info();
+    if let Some(gi) = gradients.map(|g| g.info()) {
         if gi.components != 3 || gi.grid.dims != grid.dims {
             return Err(Error::input(
                 &gi.path,
@@ -336,30 +376,57 @@ pub fn extract(
     if params.method == Method::Dc {
         position.gradient_set = GradientSet::CubeCorners;
     }
-    let run_params = ExtractParams {
+    Ok(ExtractParams {
         position,
         ..params.clone()
-    };
+    })
+}
+
+/// What pass 1 leaves for the selection and the final pass.
+struct Pass1Output {
+    /// The vertex and quad records of the owned slabs.
+    store: RecordStore,
+    /// The owned slabs' sharp candidates, in slab order.
+    table: SharpVertexTable,
+    /// The owned slabs' cubes near a candidate.
+    near: Vec<NearCube>,
+    /// Pass 1's counts (of the counted slices and owned slabs).
+    report: ExtractReport,
+    /// The worker pool, for the final pass.
+    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
+}
+
+/// Pass 1 over the cube slabs `owned` (all of them for `extract`, a slab
+/// part's for the steps): reads the slices they and their halo need, runs
+/// RELIABLEGRAD, DMC and the vertex positions, and writes the owned slabs'
+/// records to `store`. `params` are [`check_run`]'s.
+fn run_pass1(
+    src: &mut dyn SliceSource,
+    mut gradients: Option<&mut dyn SliceSource>,
+    params: &ExtractParams,
+    owned: std::ops::Range<usize>,
+    store: RecordStore,
+) -> Result<Pass1Output> {
+    let grid = src.info().grid;
     #[allow(clippy::explicit_auto_deref)]
     let file: Option<&mut dyn SliceSource> = match gradients.as_mut() {
         Some(g) => Some(&mut **g),
         None => None,
     };
-    let (limit, table_budget, plan) = check_memory(&grid, &run_params)?;
-    let mut pass = Pass1::new(grid, &run_params, file)?;
+    let (limit, table_budget, plan) = check_memory(&grid, params)?;
+    let mut pass = Pass1::new(grid, params, file, store, owned)?;
     pass.records.table_budget = table_budget;
     pass.report.memory_limit_bytes = limit;
     pass.report.window_bytes = plan.windows_bytes;
     let nz = grid.dims[2];
-    let bar = Progress::new(params.progress, "pass 1", nz as u64, "slices");
+    let slices = pass.span.slices;
+    let counted = pass.span.counted.clone();
+    let bar = Progress::new(params.progress, "pass 1", slices as u64, "slices");
     let ((), read) = with_reader(src, Some(params.iso), |next, give_back| {
-        for t in 0..nz {
+        for t in 0..slices {
             let s = next()?;
-            pass.report.nan_voxels += s.range.non_finite;
-            if s.range.min <= s.range.max {
-                let (lo, hi) = (s.range.min as f64, s.range.max as f64);
-                pass.report.data_min = Some(pass.report.data_min.map_or(lo, |m| m.min(lo)));
-                pass.report.data_max = Some(pass.report.data_max.map_or(hi, |m| m.max(hi)));
+            if counted.contains(&t) {
+                count_samples(&mut pass.report, &s.range);
             }
             give_back(pass.push_scalars(s.data, s.above));
             pass.advance(t + 1 == nz)?;
@@ -370,57 +437,94 @@ pub fn extract(
     bar.finish();
     pass.flush_records()?;
     pass.records.finish_near(nz.saturating_sub(2));
+    if pass.next_slab < pass.span.positioned.end {
+        return Err(Error::Other(format!(
+            "internal: pass 1 stopped at slab {} of {:?}",
+            pass.next_slab, pass.span.positioned
+        )));
+    }
     // Only the store, the table and the near cubes outlive pass 1: the windows
     // are freed before the final pass allocates its own.
-    // (A `let Pass1 { .., .. } = pass` would keep the other fields alive to the
-    // end of the function: the block drops them here.)
-    let (store, table, near, mut report, pool) = {
-        let p = pass;
-        let mut report = p.report;
-        report.mesh = p.records.mesh;
-        (
-            p.records.store,
-            p.records.table,
-            p.records.near,
-            report,
-            p.pool,
-        )
-    };
+    let p = pass;
+    let mut report = p.report;
+    report.mesh = p.records.mesh;
     report.timings_s.read = read;
     report.peak_rss_after.pass1 = crate::sysinfo::peak_rss_bytes();
+    Ok(Pass1Output {
+        store: p.records.store,
+        table: p.records.table,
+        near: p.records.near,
+        report,
+        pool: p.pool,
+    })
+}
 
-    // Global selection (paper Section 5).
+/// The rayon pool of `threads` workers (`None` for one).
+fn worker_pool(threads: usize) -> Result<Option<std::sync::Arc<rayon::ThreadPool>>> {
+    if threads <= 1 {
+        return Ok(None);
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("crease-worker-{i}"))
+        .build()
+        .map(|p| Some(std::sync::Arc::new(p)))
+        .map_err(|e| Error::Other(format!("cannot start {threads} worker threads: {e}")))
+}
+
+/// Adds one slice's non-finite count and finite range to the report.
+fn count_samples(report: &mut ExtractReport, range: &FiniteRange) {
+    report.nan_voxels += range.non_finite;
+    if range.min <= range.max {
+        let (lo, hi) = (range.min as f64, range.max as f64);
+        report.data_min = Some(report.data_min.map_or(lo, |m| m.min(lo)));
+        report.data_max = Some(report.data_max.map_or(hi, |m| m.max(hi)));
+    }
+}
+
+/// The global selection (paper Section 5) over the whole volume's sharp
+/// candidates, and the merge map's entries it gives; its counts go into
+/// `report`. Without merging (or for DC and MC) the map is empty.
+fn select_entries(
+    table: &SharpVertexTable,
+    near: &[NearCube],
+    grid: &Grid,
+    params: &ExtractParams,
+    report: &mut ExtractReport,
+) -> Result<MergeEntries> {
     let t_sel = Instant::now();
-    let merge_map = if params.merge && params.method == Method::Mergesharp {
+    let entries = if params.merge && params.method == Method::Mergesharp {
         let mut sp = params.select;
         sp.corners.threads = params.threads.max(1);
-        let selection = select(&table, grid.dims, &sp);
+        let selection = select(table, grid.dims, &sp);
         report.selection = selection.stats;
         report.mesh.selected = selection.selected.len() as u64;
-        build_merge_map(&selection, &near, &grid)?
+        merge_entries(&selection, near, grid)
     } else {
-        MergeMap::new()
+        MergeEntries::default()
     };
-    report.mesh.merged = merge_map.sources().count() as u64;
-    report.timings_s.select = t_sel.elapsed().as_secs_f64();
-    report.peak_rss_after.select = crate::sysinfo::peak_rss_bytes();
     report.sharp_table_entries = table.len() as u64;
-    report.chunk_store_bytes = store.stored_bytes();
-    drop((table, near));
+    report.timings_s.select = t_sel.elapsed().as_secs_f64();
+    Ok(entries)
+}
 
+/// The final pass over `store` under `map` into `sink`; its counts go into
+/// `report`.
+fn final_pass(
+    store: &dyn crate::mesh::finalize::SlabRecords,
+    map: &MergeMap,
+    sink: &mut dyn MeshSink,
+    pool: Option<&rayon::ThreadPool>,
+    params: &ExtractParams,
+    report: &mut ExtractReport,
+) -> Result<()> {
     let t_fin = Instant::now();
     let mut counting = ClassCounter {
         inner: sink,
         edge: 0,
         corner: 0,
     };
-    let fin: FinalStats = finalize_on(
-        &store,
-        &merge_map,
-        &mut counting,
-        pool.as_deref(),
-        params.repairs,
-    )?;
+    let fin: FinalStats = finalize_on(store, map, &mut counting, pool, params.repairs)?;
     report.mesh.vertices = fin.vertices;
     report.mesh.triangles = fin.triangles;
     report.mesh.degenerate_removed = fin.degenerate_removed;
@@ -433,6 +537,5 @@ pub fn extract(
     report.mesh.sharp_corner_vertices = counting.corner;
     report.timings_s.merge_write = t_fin.elapsed().as_secs_f64();
     report.peak_rss_after.merge_write = crate::sysinfo::peak_rss_bytes();
-    report.timings_s.total = t_all.elapsed().as_secs_f64();
-    Ok(report)
+    Ok(())
 }

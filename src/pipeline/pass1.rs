@@ -280,6 +280,54 @@ pub(super) struct Pass1<'a> {
     pub(super) done_results: Vec<Vec<CubeVertex>>,
     pub(super) report: ExtractReport,
     pub(super) results: Vec<Vec<CubeVertex>>,
+    /// What this run computes and owns (all of the volume for `extract`).
+    pub(super) span: Span,
+}
+
+/// The part of the volume a pass-1 run computes (architecture §2, the steps):
+/// its own cube slabs, one slab of halo on either side (their vertex counts
+/// and sharp candidates shape the own slabs' quads and near cubes), the
+/// gradient slices those reach, and the scalar slices whose counts it reports.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(super) struct Span {
+    /// Cube slabs whose records, candidates and near cubes the run keeps.
+    pub(super) owned: std::ops::Range<usize>,
+    /// Cube slabs positioned: `owned` and its halo.
+    pub(super) positioned: std::ops::Range<usize>,
+    /// Gradient slices computed (the others are pushed as zeros, or read
+    /// and kept from a gradient file, so the windows stay in step).
+    pub(super) grads: std::ops::Range<usize>,
+    /// Slices whose samples and gradients the run counts in its report: the
+    /// owned slabs' lower slices (and the last slice, with the last slab), so
+    /// the parts of a volume count every slice once.
+    pub(super) counted: std::ops::Range<usize>,
+    /// Scalar slices read: the windows' needs of the positioned slabs.
+    pub(super) slices: usize,
+}
+
+impl Span {
+    /// The span of cube slabs `owned` of a volume of `nz` slices under `reach`.
+    pub(super) fn new(owned: std::ops::Range<usize>, nz: usize, reach: &Reach) -> Span {
+        let n_slabs = nz.saturating_sub(1);
+        let positioned = owned.start.saturating_sub(1)..(owned.end + 1).min(n_slabs);
+        let g0 = (positioned.start as i64 + reach.lo).max(0) as usize;
+        let g1 = match positioned.end.checked_sub(1) {
+            Some(last) => (last as i64 + reach.hi).min(nz as i64 - 1) as usize + 1,
+            None => g0,
+        };
+        let counted_end = if owned.end >= n_slabs { nz } else { owned.end };
+        let slices = match positioned.end.checked_sub(1) {
+            Some(last) => (reach.scalars_for_grad(g1 - 1).max(last + 2) + 1).min(nz),
+            None => nz,
+        };
+        Span {
+            owned: owned.clone(),
+            positioned,
+            grads: g0..g1,
+            counted: owned.start..counted_end,
+            slices,
+        }
+    }
 }
 
 impl<'a> Pass1<'a> {
@@ -287,27 +335,18 @@ impl<'a> Pass1<'a> {
         grid: Grid,
         params: &ExtractParams,
         file: Option<&'a mut dyn SliceSource>,
+        store: RecordStore,
+        owned: std::ops::Range<usize>,
     ) -> Result<Self> {
         let reach = Reach::new(params);
         let nz = grid.dims[2];
+        let span = Span::new(owned, nz, &reach);
         let n = grid.slice_len();
         let threads = params.threads.max(1);
         // One pool for the gradient rows and the cube positions (and the final
         // pass): the stages alternate, and a second pool's idle workers would
         // spin on the cores the busy one needs.
-        let pool = if threads > 1 {
-            Some(std::sync::Arc::new(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .thread_name(|i| format!("crease-worker-{i}"))
-                    .build()
-                    .map_err(|e| {
-                        Error::Other(format!("cannot start {threads} worker threads: {e}"))
-                    })?,
-            ))
-        } else {
-            None
-        };
+        let pool = worker_pool(threads)?;
         let source = match file {
             Some(f) => GradientSource::File(f, vec![0f32; 3 * n]),
             None => GradientSource::Computed(Box::new(GradientStage::with_pool(
@@ -352,7 +391,8 @@ impl<'a> Pass1<'a> {
                 grid,
                 dc: params.method == Method::Dc,
                 candidates: params.merge && params.method == Method::Mergesharp,
-                store: ChunkStore::create(params.temp_dir.as_deref())?,
+                store,
+                owned: span.owned.clone(),
                 table: SharpVertexTable::new(),
                 next_id: 0,
                 prev: SlabCubes::default(),
@@ -369,6 +409,7 @@ impl<'a> Pass1<'a> {
             done_results: vec![Vec::new(); chunks],
             report: ExtractReport::default(),
             results: vec![Vec::new(); chunks],
+            span,
         })
     }
 
@@ -415,7 +456,11 @@ impl<'a> Pass1<'a> {
         let last_loaded = self.loaded - 1;
         loop {
             let c = self.next_slab;
-            if c + 1 < nz {
+            if c < self.span.positioned.start {
+                self.next_slab += 1;
+                continue;
+            }
+            if c + 1 < nz && c < self.span.positioned.end {
                 let need_grad = (c as i64 + self.reach.hi).min(nz as i64 - 1) as usize;
                 let need_scalar = (c + 2).min(nz - 1);
                 if self.next_grad > need_grad && (at_end || last_loaded >= need_scalar) {
@@ -427,12 +472,35 @@ impl<'a> Pass1<'a> {
             let g = self.next_grad;
             let room = (g as i64) <= c as i64 + self.reach.hi;
             let ready = at_end || last_loaded >= self.reach.scalars_for_grad(g).min(nz - 1);
-            if g < nz && room && ready {
+            if g < nz && g < self.span.grads.start && room {
+                self.skip_gradient_slice()?;
+                self.next_grad += 1;
+                continue;
+            }
+            if g < self.span.grads.end && room && ready {
                 self.gradient_slice(g)?;
                 self.next_grad += 1;
                 continue;
             }
             return Ok(());
+        }
+    }
+
+    /// Gradient slice `next_grad`, before this run's span: zeros, or read
+    /// from the gradient file (which streams from slice 0).
+    pub(super) fn skip_gradient_slice(&mut self) -> Result<()> {
+        match &mut self.source {
+            GradientSource::Computed(_) => self.grads.push_with(|out| {
+                out.fill([0.0; 3]);
+                Ok(())
+            }),
+            GradientSource::File(f, buf) => {
+                f.next_slice(buf)?;
+                self.grads.push_with(|out| {
+                    out.fill([0.0; 3]);
+                    Ok(())
+                })
+            }
         }
     }
 
@@ -454,7 +522,12 @@ impl<'a> Pass1<'a> {
         // Marching cubes needs no gradients.
         let any = self.mask_bits.any() && self.params.method != Method::Mc;
         let mask = &self.mask_bits;
-        let stats = &mut self.report.gradients;
+        let mut uncounted = GradStats::default();
+        let stats = if self.span.counted.contains(&g) {
+            &mut self.report.gradients
+        } else {
+            &mut uncounted
+        };
         let scalars = &self.scalars;
         let result: Result<()> = match &mut self.source {
             GradientSource::Computed(stage) => self.grads.push_with(|out| {
@@ -696,7 +769,10 @@ pub(super) struct Records {
     pub(super) dc: bool,
     /// Sharp candidates go to the table (MERGESHARP with merging).
     pub(super) candidates: bool,
-    pub(super) store: ChunkStore,
+    pub(super) store: RecordStore,
+    /// The cube slabs whose records, candidates and near cubes are kept (the
+    /// others are the halo of a slab part, see [`Span`]).
+    pub(super) owned: std::ops::Range<usize>,
     pub(super) table: SharpVertexTable,
     pub(super) next_id: u64,
     pub(super) prev: SlabCubes,
@@ -728,6 +804,7 @@ impl Records {
         self.cur.cubes.clear();
         self.vertices.clear();
         let dc = self.dc;
+        let owned = self.owned.contains(&c);
         let candidates = self.candidates;
         let mut near_cells = Vec::new();
         let mut results = results.iter().flat_map(|r| r.iter());
@@ -751,11 +828,15 @@ impl Records {
                     ],
                     class,
                 });
-                if v.fell_back() {
+                if v.fell_back() && owned {
                     self.mesh.fallbacks += 1;
                 }
             }
             if let Some(v) = head.filter(|v| candidates && nverts == 1 && v.is_candidate()) {
+                near_cells.push(cell);
+                if !owned {
+                    continue;
+                }
                 let u = self.grid.to_unit(v.position);
                 let x0 = self.grid.to_unit(v.centroid);
                 self.table.push(SharpCandidate {
@@ -767,9 +848,11 @@ impl Records {
                     edge_dir: unit_direction(&self.grid, v.edge_dir),
                     centroid: x0.map(|c| c as f32),
                 });
-                near_cells.push(cell);
             }
             self.next_id += nverts as u64;
+        }
+        if !owned {
+            return self.write_halo(c, &near_cells);
         }
         self.mesh.active_cubes += dmc.cubes.len() as u64;
         // Quads: patch refs → vertex ids (slabs c−1 and c).
@@ -801,6 +884,23 @@ impl Records {
         self.store.write_slab(c, &self.vertices, &self.quads)?;
         self.update_near(c, &near_cells);
         self.check_table_budget(c)?;
+        Ok(())
+    }
+
+    /// A halo slab of a slab part: only its candidates' near sets are kept.
+    /// The slab before the part numbers its vertices back from the part's
+    /// first id (wrapping below 0), so the part's ids start at 0 and a quad
+    /// of its first slab names the halo's vertices relative to it; the stitch
+    /// adds the part's base to every id.
+    pub(super) fn write_halo(&mut self, c: usize, near_cells: &[u32]) -> Result<()> {
+        if c < self.owned.start {
+            let n = self.next_id;
+            for cube in &mut self.cur.cubes {
+                cube.1 = cube.1.wrapping_sub(n);
+            }
+            self.next_id = 0;
+        }
+        self.update_near(c, near_cells);
         Ok(())
     }
 
@@ -863,6 +963,10 @@ impl Records {
         };
         let slot = s % 3;
         if self.near_sets[slot].0 != s || self.near_sets[slot].1.is_empty() {
+            return;
+        }
+        if !self.owned.contains(&s) {
+            self.near_sets[slot].1.clear();
             return;
         }
         let set = &self.near_sets[slot].1;
@@ -952,5 +1056,29 @@ pub(super) fn smooth_vertex(x: [f64; 3]) -> CubeVertex {
         singular_values: [0.0; 3],
         fallback: crate::sharp::Fallback::None,
         centroid: x,
+    }
+}
+
+/// Where pass 1's vertex and quad records go: the chunk store of a run in one
+/// process, or the file of a slab part (the steps).
+pub(super) enum RecordStore {
+    /// `extract` in one process: the temporary chunk store.
+    Chunks(ChunkStore),
+    /// A slab part: its records file in the work directory.
+    Part(super::steps::PartWriter),
+}
+
+impl RecordStore {
+    /// Appends slab `z`'s records (slabs in increasing z).
+    pub(super) fn write_slab(
+        &mut self,
+        z: usize,
+        vertices: &[VertexRecord],
+        quads: &[QuadRecord],
+    ) -> Result<()> {
+        match self {
+            RecordStore::Chunks(s) => s.write_slab(z, vertices, quads),
+            RecordStore::Part(p) => p.write_slab(z, vertices, quads),
+        }
     }
 }
