@@ -14,7 +14,11 @@
 
 mod input;
 mod mesh;
+mod step_runs;
 
+/// The pipeline as restartable steps (plan, pass 1 per slab part, the
+/// global selection, the stitch), for running one volume on many machines.
+pub use crate::pipeline::steps;
 pub use input::{Input, Sample, VolumeView};
 pub use mesh::{graph_edges_as_mesh_ids, Mesh};
 
@@ -352,50 +356,10 @@ impl Extractor {
     /// file and a scorer.
     pub fn to_sink(&self, input: Input<'_>, sink: &mut dyn MeshSink) -> Result<Extraction> {
         let iso_given = self.iso.is_some();
-        let isovalue = match self.resolve_iso(&input)? {
-            Some(v) => v,
-            None => {
-                return Err(Error::input(
-                    input.name(),
-                    "the default isovalue (ISO50): the histogram has no two peaks \
-                     (background and material) to put ISO50 between; give an isovalue",
-                ))
-            }
-        };
-        let params = ExtractParams {
-            iso: isovalue,
-            threads: if self.threads == 0 {
-                crate::pipeline::default_threads()
-            } else {
-                self.threads
-            },
-            ..self.params.clone()
-        };
-        if let Some(s) = self.spacing {
-            crate::volume::bytes::check_spacing(s)
-                .map_err(|m| Error::Usage(format!("spacing: {m}")))?;
-        }
-        let spacing = self.spacing;
-        let mut src = input.open(spacing)?;
-        if let Some(s) = spacing {
-            if src.info().grid.spacing != s {
-                src = Box::new(Respaced::new(src, s));
-            }
-        }
+        let isovalue = self.isovalue(&input)?;
+        let params = self.run_params(isovalue);
+        let (src, mut grad_src) = self.open_sources(input)?;
         let info = src.info().clone();
-        crate::volume::bytes::check_spacing(info.grid.spacing)
-            .map_err(|m| Error::input(&info.path, m))?;
-        let mut grad_src = match &self.gradient_file {
-            Some(g) => {
-                let src = crate::volume::open(g, &Default::default())?;
-                Some(if self.pad_gradient_file {
-                    Box::new(crate::volume::pad::PadSource::new(src, 0.0)?)
-                } else {
-                    src
-                })
-            }
-            None => None,
-        };
         let windows = crate::pipeline::memory_plan(&info.grid, &params).windows_bytes;
         let mut finder = match &self.sharp_edges {
             Some(p) => Some(BackgroundFinder::spawn(SharpEdgeFinder::new(
@@ -448,6 +412,68 @@ impl Extractor {
             sharp_graph,
             output: None,
         })
+    }
+}
+
+impl Extractor {
+    /// The isovalue of a run on `input`: the one given, or ISO50 (an error
+    /// when the histogram has no two peaks).
+    fn isovalue(&self, input: &Input<'_>) -> Result<f32> {
+        self.resolve_iso(input)?.ok_or_else(|| {
+            Error::input(
+                input.name(),
+                "the default isovalue (ISO50): the histogram has no two peaks \
+                 (background and material) to put ISO50 between; give an isovalue",
+            )
+        })
+    }
+
+    /// The pipeline's parameters for a run at `iso` (the thread count resolved).
+    fn run_params(&self, iso: f32) -> ExtractParams {
+        ExtractParams {
+            iso,
+            threads: if self.threads == 0 {
+                crate::pipeline::default_threads()
+            } else {
+                self.threads
+            },
+            ..self.params.clone()
+        }
+    }
+
+    /// Opens `input` (with the spacing override) and the gradient file, as
+    /// every run reads them; checks the spacing.
+    #[allow(clippy::type_complexity)]
+    fn open_sources<'a>(
+        &self,
+        input: Input<'a>,
+    ) -> Result<(Box<dyn SliceSource + 'a>, Option<Box<dyn SliceSource>>)> {
+        if let Some(s) = self.spacing {
+            crate::volume::bytes::check_spacing(s)
+                .map_err(|m| Error::Usage(format!("spacing: {m}")))?;
+        }
+        let spacing = self.spacing;
+        let mut src = input.open(spacing)?;
+        if let Some(s) = spacing {
+            if src.info().grid.spacing != s {
+                src = Box::new(Respaced::new(src, s));
+            }
+        }
+        let info = src.info().clone();
+        crate::volume::bytes::check_spacing(info.grid.spacing)
+            .map_err(|m| Error::input(&info.path, m))?;
+        let grad_src = match &self.gradient_file {
+            Some(g) => {
+                let src = crate::volume::open(g, &Default::default())?;
+                Some(if self.pad_gradient_file {
+                    Box::new(crate::volume::pad::PadSource::new(src, 0.0)?)
+                } else {
+                    src
+                })
+            }
+            None => None,
+        };
+        Ok((src, grad_src))
     }
 }
 

@@ -295,7 +295,7 @@ fn range_text(r: &ExtractReport) -> String {
 
 /// The library's [`Extractor`] with every option of the command line, and
 /// the isovalue it was given.
-fn build_extractor(args: &ExtractArgs) -> Result<(Extractor, f32)> {
+pub(super) fn build_extractor(args: &ExtractArgs) -> Result<(Extractor, f32)> {
     let mut x = Extractor::new()
         .method(match args.method {
             MethodArg::Mergesharp => Method::Mergesharp,
@@ -389,7 +389,7 @@ fn iso50(input: &InputArgs, what: &str, quiet: bool) -> Result<f32> {
 }
 
 /// Writes `value` as pretty JSON, atomically.
-fn write_json(path: &PathBuf, value: &serde_json::Value) -> Result<()> {
+pub(super) fn write_json(path: &PathBuf, value: &serde_json::Value) -> Result<()> {
     let mut f = AtomicFile::create(path)?;
     let text = serde_json::to_string_pretty(value).map_err(|e| Error::Other(e.to_string()))?;
     f.write_all(text.as_bytes())

@@ -13,6 +13,7 @@ mod info;
 mod mesh_info;
 mod render;
 mod shell;
+mod steps;
 mod synth;
 
 use clap::{Args, Parser, Subcommand};
@@ -43,6 +44,15 @@ pub enum Command {
     Extract(Box<extract::ExtractArgs>),
     /// Find the sharp mesh edges of a PLY mesh (SELECTIVEFINDSHARP) and count their degrees.
     Edges(edges::EdgesArgs),
+    /// Fix a run's parameters and cut the volume into slab parts, for `slab`,
+    /// `select` and `stitch` on many machines (takes every option of extract).
+    Plan(Box<steps::PlanArgs>),
+    /// Pass 1 of one slab part of a plan (one task of a job array).
+    Slab(steps::SlabArgs),
+    /// The global selection of sharp vertices over every slab part of a plan.
+    Select(steps::StepArgs),
+    /// Write the mesh of a plan's parts and selection: the bytes `extract` writes.
+    Stitch(steps::StitchArgs),
     /// Run the whole job on a built-in sample (a rotated stepped block).
     Demo(demo::DemoArgs),
     /// The paper's Table 5 on one input: central/reliable gradients × dc/mergesharp, plus mc.
@@ -66,6 +76,10 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Gradients(a) => gradients::run(a),
         Command::Extract(a) => extract::run(*a),
         Command::Edges(a) => edges::run(a),
+        Command::Plan(a) => steps::plan(*a),
+        Command::Slab(a) => steps::slab(a),
+        Command::Select(a) => steps::select(a),
+        Command::Stitch(a) => steps::stitch(a),
         Command::Demo(a) => demo::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Render(a) => render::run(a),

@@ -832,11 +832,12 @@ impl Records {
                     self.mesh.fallbacks += 1;
                 }
             }
-            if let Some(v) = head.filter(|v| candidates && nverts == 1 && v.is_candidate()) {
+            let candidate = head.filter(|v| candidates && nverts == 1 && v.is_candidate());
+            if candidate.is_some() {
+                // A halo slab's candidates shape the owned slabs' near cubes.
                 near_cells.push(cell);
-                if !owned {
-                    continue;
-                }
+            }
+            if let Some(v) = candidate.filter(|_| owned) {
                 let u = self.grid.to_unit(v.position);
                 let x0 = self.grid.to_unit(v.centroid);
                 self.table.push(SharpCandidate {

@@ -77,6 +77,9 @@ pub struct Plan {
     pub iso: f32,
     /// The parameters that shape the output, as text ([`params_text`]).
     pub params: String,
+    /// The gradient file read instead of RELIABLEGRAD, if any (as named).
+    #[serde(default)]
+    pub gradients: Option<String>,
     /// Owned cube slabs of each part, `[first, end)`, in order, covering
     /// `0 .. nz − 1`.
     pub slabs: Vec<[usize; 2]>,
@@ -114,8 +117,14 @@ fn digest(text: &str) -> String {
 
 impl Plan {
     /// The plan of a run on the volume `info` with `params` (its isovalue
-    /// resolved) cut into `parts` slab parts of nearly equal depth.
-    pub fn new(info: &VolumeInfo, params: &ExtractParams, parts: usize) -> Result<Plan> {
+    /// resolved) cut into `parts` slab parts of nearly equal depth;
+    /// `gradients` names the gradient file read instead of RELIABLEGRAD.
+    pub fn new(
+        info: &VolumeInfo,
+        params: &ExtractParams,
+        gradients: Option<&str>,
+        parts: usize,
+    ) -> Result<Plan> {
         check_run(info, None, params)?;
         let n_slabs = info.grid.dims[2].saturating_sub(1);
         if parts == 0 || parts > n_slabs.max(1) {
@@ -145,6 +154,7 @@ impl Plan {
             iso_bits: params.iso.to_bits(),
             iso: params.iso,
             params: params_text(params),
+            gradients: gradients.map(str::to_string),
             slabs,
             id: String::new(),
             extra: serde_json::Value::Null,
@@ -383,6 +393,17 @@ pub fn pass1_slab(
     let params = plan.params(params)?;
     let info = src.info().clone();
     plan.check_volume(&info)?;
+    if gradients.is_some() != plan.gradients.is_some() {
+        return Err(Error::Usage(format!(
+            "plan {} was made {} a gradient file; every part must be run the same way",
+            plan.id,
+            if plan.gradients.is_some() {
+                "with"
+            } else {
+                "without"
+            }
+        )));
+    }
     let run_params = check_run(&info, gradients.as_deref(), &params)?;
     let owned = plan.range(k)?;
     let writer = PartWriter::create(&workdir.join(part_file(k)), owned.start)?;
