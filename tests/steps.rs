@@ -1,0 +1,349 @@
+//! The pipeline as steps (issue 18): `crease plan`, `slab` × N, `select` and
+//! `stitch` write the bytes `crease extract` writes, for any slab split and
+//! any order of the slab tasks; steps are idempotent; a missing or foreign
+//! step is a clear error and leaves no output.
+
+mod common;
+
+use common::run;
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+/// A volume made by `crease synth`, and its isovalue.
+struct Volume {
+    path: String,
+    iso: &'static str,
+}
+
+fn synth(dir: &Path, name: &str, args: &[&str]) -> String {
+    let vol = dir.join(format!("{name}.nhdr"));
+    let mut all = vec!["synth"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["-o", vol.to_str().unwrap()]);
+    ok(&run(&all), "synth");
+    vol.to_str().unwrap().to_string()
+}
+
+fn ok(out: &Output, what: &str) {
+    assert!(
+        out.status.success(),
+        "crease {what}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// The three volumes of the issue: sharp edges and corners on slab seams,
+/// noise, a surface that leaves the volume.
+fn volumes(dir: &Path) -> Vec<Volume> {
+    // 30 cube slabs: 3 parts own 0..10, 10..20, 20..30; the box's top and
+    // bottom faces (its 8 corners, its 8 horizontal edges) lie at z = 10 and
+    // z = 20, on the seams; 2 and 5 parts cut through its sides.
+    let seams = synth(
+        dir,
+        "seams",
+        &[
+            "box",
+            "--dims",
+            "24,24,31",
+            "--size",
+            "12,14,10",
+            "--center",
+            "11.5,12,15",
+        ],
+    );
+    let noisy = synth(
+        dir,
+        "noisy",
+        &[
+            "block",
+            "--dims",
+            "40,40,32",
+            "--spacing",
+            "1,1,1.5",
+            "--rotate",
+            "45,45,0",
+            "--noise",
+            "300",
+        ],
+    );
+    // A rotated prism taller than the volume: open at z = 0 and z = nz − 1.
+    let open = synth(
+        dir,
+        "open",
+        &[
+            "prism", "--dims", "28,28,24", "--size", "16,16,60", "--rotate", "0,0,20",
+        ],
+    );
+    vec![
+        Volume {
+            path: seams,
+            iso: "15500",
+        },
+        Volume {
+            path: noisy,
+            iso: "15500",
+        },
+        Volume {
+            path: open,
+            iso: "15500",
+        },
+    ]
+}
+
+fn extract(v: &Volume, out: &Path, extra: &[&str]) {
+    let mut args = vec![
+        "extract",
+        &v.path,
+        "--iso",
+        v.iso,
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    ok(&run(&args), "extract");
+}
+
+fn plan(v: &Volume, work: &Path, parts: usize, out: &Path, extra: &[&str]) -> Output {
+    let parts = parts.to_string();
+    let mut args = vec![
+        "plan",
+        &v.path,
+        "--iso",
+        v.iso,
+        "--slabs",
+        &parts,
+        "--workdir",
+        work.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
+fn step(name: &str, work: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![name, "--workdir", work.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
+fn slab(work: &Path, k: usize, threads: usize) -> Output {
+    let (k, t) = (k.to_string(), threads.to_string());
+    step("slab", work, &["--slab", &k, "--threads", &t])
+}
+
+/// plan, every slab in `order`, select, stitch; returns the mesh's bytes.
+fn steps(v: &Volume, dir: &Path, parts: usize, order: &[usize], ext: &str) -> Vec<u8> {
+    let work = dir.join(format!("work-{parts}"));
+    let out = dir.join(format!("steps-{parts}.{ext}"));
+    ok(&plan(v, &work, parts, &out, &[]), "plan");
+    for (i, &k) in order.iter().enumerate() {
+        ok(&slab(&work, k, 1 + i % 2), "slab");
+    }
+    ok(&step("select", &work, &["--threads", "2"]), "select");
+    ok(&step("stitch", &work, &[]), "stitch");
+    let leftovers: Vec<PathBuf> = std::fs::read_dir(&work)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.file_name().unwrap() != "plan.json")
+        .collect();
+    assert!(leftovers.is_empty(), "stitch left {leftovers:?}");
+    std::fs::read(&out).unwrap()
+}
+
+#[test]
+fn plan_slabs_select_stitch_write_the_bytes_of_extract_for_1_2_3_and_5_parts() {
+    let dir = tempfile::tempdir().unwrap();
+    for (i, v) in volumes(dir.path()).iter().enumerate() {
+        let sub = dir.path().join(format!("v{i}"));
+        std::fs::create_dir(&sub).unwrap();
+        let reference = sub.join("extract.ply");
+        extract(v, &reference, &["--threads", "2"]);
+        let want = std::fs::read(&reference).unwrap();
+        for (parts, order) in [
+            (1, vec![0]),
+            (2, vec![1, 0]),
+            (3, vec![2, 0, 1]),
+            (5, vec![3, 0, 4, 2, 1]),
+        ] {
+            let got = steps(v, &sub, parts, &order, "ply");
+            assert!(
+                got == want,
+                "{}: {parts} parts (order {order:?}) differ from extract",
+                v.path
+            );
+        }
+    }
+}
+
+#[test]
+fn every_mesh_format_is_stitched_as_extract_writes_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = volumes(dir.path()).remove(0);
+    for ext in ["off", "obj", "stl", "vtp"] {
+        let reference = dir.path().join(format!("extract.{ext}"));
+        extract(&v, &reference, &[]);
+        let got = steps(&v, dir.path(), 3, &[1, 2, 0], ext);
+        assert!(got == std::fs::read(&reference).unwrap(), ".{ext} differs");
+    }
+}
+
+#[test]
+fn options_of_extract_go_through_the_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = volumes(dir.path()).remove(1);
+    for extra in [&["--method", "dc"][..], &["--paper"], &["--no-merge"]] {
+        let reference = dir.path().join("extract.ply");
+        extract(&v, &reference, extra);
+        let work = dir.path().join("w");
+        let out = dir.path().join("steps.ply");
+        ok(&plan(&v, &work, 3, &out, extra), "plan");
+        for k in [2, 1, 0] {
+            ok(&slab(&work, k, 2), "slab");
+        }
+        ok(&step("select", &work, &[]), "select");
+        ok(&step("stitch", &work, &[]), "stitch");
+        assert!(
+            std::fs::read(&out).unwrap() == std::fs::read(&reference).unwrap(),
+            "{extra:?} differs"
+        );
+        std::fs::remove_dir_all(&work).unwrap();
+    }
+}
+
+#[test]
+fn a_step_run_twice_writes_the_same_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = volumes(dir.path()).remove(1);
+    let work = dir.path().join("w");
+    ok(&plan(&v, &work, 2, &dir.path().join("m.ply"), &[]), "plan");
+    ok(&slab(&work, 1, 1), "slab");
+    let first = std::fs::read(work.join("part-00001.bin")).unwrap();
+    ok(&slab(&work, 1, 2), "slab again");
+    assert_eq!(first, std::fs::read(work.join("part-00001.bin")).unwrap());
+    ok(&slab(&work, 0, 2), "slab");
+    ok(&step("select", &work, &[]), "select");
+    let merge = std::fs::read(work.join("merge.bin")).unwrap();
+    ok(&step("select", &work, &["--threads", "1"]), "select again");
+    assert_eq!(merge, std::fs::read(work.join("merge.bin")).unwrap());
+    // The plan again, with the same options: the same plan, accepted.
+    ok(
+        &plan(&v, &work, 2, &dir.path().join("m.ply"), &[]),
+        "plan again",
+    );
+    ok(&step("stitch", &work, &["--keep"]), "stitch");
+    let mesh = std::fs::read(dir.path().join("m.ply")).unwrap();
+    ok(&step("stitch", &work, &[]), "stitch again");
+    assert_eq!(mesh, std::fs::read(dir.path().join("m.ply")).unwrap());
+    let names: Vec<_> = std::fs::read_dir(&work).unwrap().collect();
+    assert_eq!(names.len(), 1, "only the plan is left");
+}
+
+#[test]
+fn a_missing_or_foreign_step_is_a_clear_error_and_writes_no_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = volumes(dir.path()).remove(1);
+    let work = dir.path().join("w");
+    let out = dir.path().join("m.ply");
+    ok(&plan(&v, &work, 3, &out, &[]), "plan");
+    ok(&slab(&work, 0, 1), "slab");
+    ok(&slab(&work, 2, 1), "slab");
+    let sel = step("select", &work, &[]);
+    assert_eq!(sel.status.code(), Some(2), "{}", stderr(&sel));
+    assert!(
+        stderr(&sel).contains("part-00001.bin is missing")
+            && stderr(&sel).contains("crease slab --slab 1"),
+        "{}",
+        stderr(&sel)
+    );
+    ok(&slab(&work, 1, 1), "slab");
+    let st = step("stitch", &work, &[]);
+    assert_eq!(st.status.code(), Some(2), "{}", stderr(&st));
+    assert!(stderr(&st).contains("crease select"), "{}", stderr(&st));
+    assert!(!out.exists(), "no mesh without the selection");
+    // A truncated part: refused, no mesh.
+    ok(&step("select", &work, &[]), "select");
+    let part = work.join("part-00002.bin");
+    let bytes = std::fs::read(&part).unwrap();
+    std::fs::write(&part, &bytes[..bytes.len() / 2]).unwrap();
+    let st = step("stitch", &work, &[]);
+    assert_eq!(st.status.code(), Some(2), "{}", stderr(&st));
+    assert!(
+        stderr(&st).contains("not a complete file"),
+        "{}",
+        stderr(&st)
+    );
+    assert!(!out.exists());
+    // A slab that does not exist.
+    let bad = slab(&work, 3, 1);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(stderr(&bad).contains("parts 0 to 2"), "{}", stderr(&bad));
+    // A part of another plan: refused.
+    let other = dir.path().join("other");
+    ok(&plan(&v, &other, 3, &out, &["--no-merge"]), "plan");
+    ok(&slab(&other, 2, 1), "slab");
+    std::fs::copy(other.join("part-00002.bin"), &part).unwrap();
+    let sel = step("select", &work, &[]);
+    assert_eq!(sel.status.code(), Some(2), "{}", stderr(&sel));
+    assert!(stderr(&sel).contains("of plan"), "{}", stderr(&sel));
+    // Another plan into a used work directory: refused, the plan kept.
+    let again = plan(&v, &work, 2, &out, &[]);
+    assert_eq!(again.status.code(), Some(2), "{}", stderr(&again));
+    assert!(
+        stderr(&again).contains("another plan"),
+        "{}",
+        stderr(&again)
+    );
+    // No plan at all.
+    let none = step("select", &dir.path().join("nowhere"), &[]);
+    assert_eq!(none.status.code(), Some(2));
+    assert!(stderr(&none).contains("has no plan"), "{}", stderr(&none));
+}
+
+#[test]
+fn bad_input_is_a_clear_error_and_leaves_nothing_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = volumes(dir.path()).remove(1);
+    let work = dir.path().join("w");
+    let out = dir.path().join("m.ply");
+    let missing = Volume {
+        path: dir.path().join("nope.nhdr").display().to_string(),
+        iso: "1",
+    };
+    let r = plan(&missing, &work, 2, &out, &[]);
+    assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
+    assert!(stderr(&r).contains("nope.nhdr"), "{}", stderr(&r));
+    assert!(!work.join("plan.json").exists());
+    for (parts, extra, says) in [
+        (0, &[][..], "--slabs"),
+        (40, &[], "--slabs"),
+        (2, &["--method", "mc"], "--method mc"),
+        (2, &["--edges", "e.ply"], "--edges"),
+    ] {
+        let r = plan(&v, &work, parts, &out, extra);
+        assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
+        assert!(stderr(&r).contains(says), "{says}: {}", stderr(&r));
+        assert!(!work.join("plan.json").exists());
+    }
+    // The volume changed under the plan: its part refuses it.
+    ok(&plan(&v, &work, 2, &out, &[]), "plan");
+    synth(dir.path(), "noisy", &["box", "--dims", "20,20,20"]);
+    let r = slab(&work, 0, 1);
+    assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
+    assert!(stderr(&r).contains("not the planned one"), "{}", stderr(&r));
+    let names: Vec<_> = std::fs::read_dir(&work)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names.len(), 1, "nothing but the plan: {names:?}");
+    // An output in a directory that does not exist: refused up front.
+    let r = step("stitch", &work, &["-o", "/nonexistent/dir/m.ply"]);
+    assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
+    assert!(!out.exists());
+}
