@@ -708,14 +708,27 @@ pub fn stitch(
     Ok(report)
 }
 
+/// A temporary file of a part or selection (`part-00003.bin.tmp.PID`).
+fn is_step_temporary(name: &str) -> bool {
+    (name.starts_with("part-") || name.starts_with(MERGE_FILE)) && name.contains(".bin.tmp.")
+}
+
 /// Removes the parts and the selection of `workdir`'s plan (after the
-/// stitch); the plan itself stays, so the run can be stitched again only
-/// after the steps are run again.
+/// stitch), and the temporary files of steps that were killed; the plan
+/// itself stays, so the run can be stitched again only after the steps are
+/// run again.
 pub fn remove_parts(workdir: &Path) -> Result<()> {
     let plan = Plan::read(workdir)?;
-    let names = (0..plan.parts())
+    let mut names: Vec<String> = (0..plan.parts())
         .map(part_file)
-        .chain([MERGE_FILE.to_string()]);
+        .chain([MERGE_FILE.to_string()])
+        .collect();
+    let entries = std::fs::read_dir(workdir).map_err(|e| Error::io(workdir, e))?;
+    names.extend(
+        entries
+            .filter_map(|e| e.ok()?.file_name().into_string().ok())
+            .filter(|n| is_step_temporary(n)),
+    );
     for name in names {
         let path = workdir.join(name);
         match std::fs::remove_file(&path) {
