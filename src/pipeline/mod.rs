@@ -304,7 +304,7 @@ fn check_scalar(path: &str, components: usize) -> Result<()> {
 ///
 /// `gradients`, if given, is a gradient file (3 components, same dims) used
 /// instead of computing RELIABLEGRAD. These are the steps of
-/// [`steps`](crate::pipeline::steps) in one process, the volume one slab part:
+/// [`crate::pipeline::steps`] in one process, the volume one slab part:
 /// the same pass 1, selection and final pass, with the records in a
 /// temporary chunk store instead of a part file.
 pub fn extract(
