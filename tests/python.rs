@@ -2,7 +2,7 @@
 //!
 //! Builds a throwaway virtual environment at `target/pytest-venv` (reused
 //! while complete: a marker file names what was installed), installs maturin,
-//! numpy, pytest, scikit-image and trimesh from PyPI, builds the package's wheel with
+//! dask.distributed, numpy, pytest, scikit-image and trimesh from PyPI, builds the package's wheel with
 //! maturin into `target/python-wheels` (cargo's cache in `target/python`),
 //! installs it, and runs pytest outside the source tree against the crease
 //! binary this build made. Needs `python3` (or `$CREASE_PYTHON`) with the
@@ -14,6 +14,7 @@ use std::process::{Command, Output};
 /// What the virtual environment must hold; a change reinstalls it.
 const REQUIREMENTS: &[&str] = &[
     "maturin>=1.7,<2",
+    "distributed",
     "numpy",
     "pytest",
     "scikit-image",

@@ -491,6 +491,129 @@ fn sharp_edges<'py>(
     edges.into_flattened().into_pyarray(py).reshape([k, 2])
 }
 
+/// The options of a step (the level comes from the plan after `plan_steps`).
+fn step_options(
+    level: Option<f32>,
+    gradient: String,
+    method: String,
+    paper: bool,
+    threads: usize,
+) -> Options {
+    Options {
+        level,
+        spacing: None,
+        gradient,
+        method,
+        paper,
+        threads,
+        progress: None,
+    }
+}
+
+/// `plan_steps(path, workdir, parts, level, gradient, method, paper,
+/// threads)`: the plan of a run cut into `parts` slab parts, written to
+/// `workdir`; its JSON text.
+#[pyfunction]
+#[pyo3(signature = (path, workdir, parts, level, gradient, method, paper, threads))]
+#[allow(clippy::too_many_arguments)]
+fn plan_steps(
+    py: Python<'_>,
+    path: String,
+    workdir: String,
+    parts: usize,
+    level: Option<f32>,
+    gradient: String,
+    method: String,
+    paper: bool,
+    threads: usize,
+) -> PyResult<String> {
+    let x = step_options(level, gradient, method, paper, threads).extractor()?;
+    py.detach(|| {
+        let plan = x.plan(Input::path(&path), parts)?;
+        plan.write(std::path::Path::new(&workdir))?;
+        serde_json::to_string(&plan).map_err(|e| Error::Other(e.to_string()))
+    })
+    .map_err(to_py)
+}
+
+/// `volume_dims(path)`: the grid size of a volume file (its header only).
+#[pyfunction]
+fn volume_dims(py: Python<'_>, path: String) -> PyResult<(usize, usize, usize)> {
+    py.detach(|| {
+        let src = crease::volume::open(&path, &Default::default())?;
+        let [x, y, z] = src.info().grid.dims;
+        Ok((x, y, z))
+    })
+    .map_err(to_py)
+}
+
+/// `slab_step(path, workdir, k, gradient, method, paper, threads)`: pass 1
+/// of slab part k; its counts as JSON text.
+#[pyfunction]
+#[pyo3(signature = (path, workdir, k, gradient, method, paper, threads))]
+#[allow(clippy::too_many_arguments)]
+fn slab_step(
+    py: Python<'_>,
+    path: String,
+    workdir: String,
+    k: usize,
+    gradient: String,
+    method: String,
+    paper: bool,
+    threads: usize,
+) -> PyResult<String> {
+    let x = step_options(None, gradient, method, paper, threads).extractor()?;
+    py.detach(|| {
+        let c = x.slab(Input::path(&path), &workdir, k)?;
+        serde_json::to_string(&c).map_err(|e| Error::Other(e.to_string()))
+    })
+    .map_err(to_py)
+}
+
+/// `select_step(workdir, gradient, method, paper, threads)`: the global
+/// selection; (candidates, selected).
+#[pyfunction]
+#[pyo3(signature = (workdir, gradient, method, paper, threads))]
+fn select_step(
+    py: Python<'_>,
+    workdir: String,
+    gradient: String,
+    method: String,
+    paper: bool,
+    threads: usize,
+) -> PyResult<(u64, u64)> {
+    let x = step_options(None, gradient, method, paper, threads).extractor()?;
+    py.detach(|| x.select(&workdir).map(|s| (s.candidates, s.selected)))
+        .map_err(to_py)
+}
+
+/// `stitch_step(workdir, out, gradient, method, paper, threads, keep)`: the
+/// mesh file; the report's mesh counts as JSON text.
+#[pyfunction]
+#[pyo3(signature = (workdir, out, gradient, method, paper, threads, keep))]
+#[allow(clippy::too_many_arguments)]
+fn stitch_step(
+    py: Python<'_>,
+    workdir: String,
+    out: String,
+    gradient: String,
+    method: String,
+    paper: bool,
+    threads: usize,
+    keep: bool,
+) -> PyResult<String> {
+    let x = step_options(None, gradient, method, paper, threads).extractor()?;
+    py.detach(|| {
+        let r = x.stitch(&workdir, &out)?;
+        if !keep {
+            crease::api::steps::remove_parts(std::path::Path::new(&workdir))?;
+        }
+        let v = serde_json::json!({"mesh": r.mesh, "gradients": r.gradients, "selection": r.selection});
+        Ok(v.to_string())
+    })
+    .map_err(to_py)
+}
+
 /// The native module.
 #[pymodule]
 fn _crease(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -498,6 +621,11 @@ fn _crease(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(extract_file, m)?)?;
     m.add_function(wrap_pyfunction!(save_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(sharp_edges, m)?)?;
+    m.add_function(wrap_pyfunction!(plan_steps, m)?)?;
+    m.add_function(wrap_pyfunction!(volume_dims, m)?)?;
+    m.add_function(wrap_pyfunction!(slab_step, m)?)?;
+    m.add_function(wrap_pyfunction!(select_step, m)?)?;
+    m.add_function(wrap_pyfunction!(stitch_step, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
