@@ -25,6 +25,9 @@ const ZSTD_LEVEL: i32 = 1;
 const VERTEX_BYTES: usize = 13;
 /// Bytes of one quad record: four ids relative to the slab's base (i64).
 const QUAD_BYTES: usize = 32;
+/// Largest raw-to-compressed ratio a frame may claim (zstd reaches a few
+/// thousand only on runs of one byte; records stay far below).
+const MAX_RATIO: u64 = 1 << 16;
 /// The last 8 bytes of every frame file.
 const MAGIC: &[u8; 8] = b"CREASE1\n";
 
@@ -125,6 +128,8 @@ impl Drop for FrameWriter {
 pub(crate) struct FrameReader {
     file: File,
     path: PathBuf,
+    /// The file's length: no frame reaches past it.
+    len: u64,
 }
 
 impl FrameReader {
@@ -141,20 +146,18 @@ impl FrameReader {
                 Error::io(path, e)
             }
         })?;
+        let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
         let r = FrameReader {
             file,
             path: path.to_path_buf(),
+            len,
         };
         let footer = r.footer(what)?;
         Ok((r, footer))
     }
 
     fn footer<T: DeserializeOwned>(&self, what: &str) -> Result<T> {
-        let len = self
-            .file
-            .metadata()
-            .map_err(|e| Error::io(&self.path, e))?
-            .len();
+        let len = self.len;
         let bad = || {
             Error::input(
                 &self.path,
@@ -195,6 +198,12 @@ impl FrameReader {
                 std::io::Error::new(std::io::ErrorKind::InvalidData, "a frame does not decode"),
             )
         };
+        // A frame inside the file, decoding to at most MAX_RATIO times its size:
+        // a damaged footer is an error, not a huge allocation.
+        let inside = f.offset.checked_add(f.bytes).is_some_and(|end| end <= self.len);
+        if !inside || f.raw / MAX_RATIO > f.bytes {
+            return Err(corrupt());
+        }
         let mut packed = vec![0u8; usize::try_from(f.bytes).map_err(|_| corrupt())?];
         self.read_at(&mut packed, f.offset)?;
         let raw = zstd::bulk::decompress(&packed, usize::try_from(f.raw).map_err(|_| corrupt())?)

@@ -36,6 +36,7 @@ mod files;
 
 use super::*;
 use crate::grid::VolumeInfo;
+use crate::sharp::select::SelectStats;
 pub(crate) use files::PartWriter;
 use files::{put_f32s, Fields, Frame, FrameReader, FrameWriter, PartRecords, PartsStore};
 use serde::Deserialize;
@@ -67,7 +68,7 @@ pub struct Plan {
     pub input: String,
     /// Grid dims.
     pub dims: [usize; 3],
-    /// Spacing and origin as f64 bits (exact in JSON).
+    /// Spacing as f64 bits (exact in JSON).
     pub spacing_bits: [u64; 3],
     /// Origin as f64 bits.
     pub origin_bits: [u64; 3],
@@ -317,19 +318,48 @@ pub struct PartCounts {
     pub record_bytes: u64,
 }
 
+/// The RELIABLEGRAD counts a part file keeps, in [`PartCounts::gradients`] order.
+fn gradient_fields(g: &mut GradStats) -> [&mut u64; 5] {
+    [
+        &mut g.computed,
+        &mut g.reliable,
+        &mut g.zero_magnitude,
+        &mut g.failed_angle_test,
+        &mut g.failed_scalar_test,
+    ]
+}
+
+/// Pass 1's mesh counts a part file keeps, in [`PartCounts::mesh`] order.
+fn mesh_fields(m: &mut MeshCounts) -> [&mut u64; 4] {
+    [
+        &mut m.active_cubes,
+        &mut m.dmc_vertices,
+        &mut m.quads,
+        &mut m.fallbacks,
+    ]
+}
+
+/// The selection's counts the selection file keeps, in [`MergeFooter::stats`] order.
+fn select_fields(s: &mut SelectStats) -> [&mut u64; 10] {
+    [
+        &mut s.candidates,
+        &mut s.selected,
+        &mut s.covered,
+        &mut s.boundary,
+        &mut s.far,
+        &mut s.covered_point,
+        &mut s.joined,
+        &mut s.to_centroid,
+        &mut s.degenerate,
+        &mut s.completed_corners,
+    ]
+}
+
 impl PartCounts {
     fn of(r: &ExtractReport, candidates: usize, near: usize, bytes: u64) -> Self {
-        let g = &r.gradients;
-        let m = &r.mesh;
         PartCounts {
-            gradients: [
-                g.computed,
-                g.reliable,
-                g.zero_magnitude,
-                g.failed_angle_test,
-                g.failed_scalar_test,
-            ],
-            mesh: [m.active_cubes, m.dmc_vertices, m.quads, m.fallbacks],
+            gradients: gradient_fields(&mut r.gradients.clone()).map(|v| *v),
+            mesh: mesh_fields(&mut r.mesh.clone()).map(|v| *v),
             nan_voxels: r.nan_voxels,
             data_range_bits: r
                 .data_min
@@ -343,29 +373,10 @@ impl PartCounts {
 
     /// Adds this part's counts to `r`.
     fn add_to(&self, r: &mut ExtractReport) {
-        let g = &mut r.gradients;
-        for (dst, src) in [
-            &mut g.computed,
-            &mut g.reliable,
-            &mut g.zero_magnitude,
-            &mut g.failed_angle_test,
-            &mut g.failed_scalar_test,
-        ]
-        .into_iter()
-        .zip(self.gradients)
-        {
+        for (dst, src) in gradient_fields(&mut r.gradients).into_iter().zip(self.gradients) {
             *dst += src;
         }
-        let m = &mut r.mesh;
-        for (dst, src) in [
-            &mut m.active_cubes,
-            &mut m.dmc_vertices,
-            &mut m.quads,
-            &mut m.fallbacks,
-        ]
-        .into_iter()
-        .zip(self.mesh)
-        {
+        for (dst, src) in mesh_fields(&mut r.mesh).into_iter().zip(self.mesh) {
             *dst += src;
         }
         r.nan_voxels += self.nan_voxels;
@@ -580,24 +591,12 @@ pub fn select(workdir: &Path, params: &ExtractParams) -> Result<SelectSummary> {
         put_f32s(&mut raw, p);
     }
     let moved = file.frame(&raw)?;
-    let s = report.selection;
     file.finish(&MergeFooter {
         plan: plan.id.clone(),
         pairs,
         classes,
         moved,
-        stats: [
-            s.candidates,
-            s.selected,
-            s.covered,
-            s.boundary,
-            s.far,
-            s.covered_point,
-            s.joined,
-            s.to_centroid,
-            s.degenerate,
-            s.completed_corners,
-        ],
+        stats: select_fields(&mut report.selection.clone()).map(|v| *v),
         selected: report.mesh.selected,
     })?;
     Ok(SelectSummary {
@@ -647,22 +646,7 @@ fn read_merge(plan: &Plan, workdir: &Path, report: &mut ExtractReport) -> Result
             })
             .collect(),
     };
-    let s = &mut report.selection;
-    for (dst, src) in [
-        &mut s.candidates,
-        &mut s.selected,
-        &mut s.covered,
-        &mut s.boundary,
-        &mut s.far,
-        &mut s.covered_point,
-        &mut s.joined,
-        &mut s.to_centroid,
-        &mut s.degenerate,
-        &mut s.completed_corners,
-    ]
-    .into_iter()
-    .zip(f.stats)
-    {
+    for (dst, src) in select_fields(&mut report.selection).into_iter().zip(f.stats) {
         *dst = src;
     }
     report.mesh.selected = f.selected;
