@@ -347,3 +347,44 @@ fn bad_input_is_a_clear_error_and_leaves_nothing_behind() {
     assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
     assert!(!out.exists());
 }
+
+/// Peak RSS of `crease slab --slab k` on `work`.
+fn slab_rss(work: &Path, k: usize) -> u64 {
+    let mut child = common::crease()
+        .args(["slab", "--workdir", work.to_str().unwrap(), "--quiet"])
+        .args(["--slab", &k.to_string(), "--threads", "1"])
+        .spawn()
+        .unwrap();
+    let m = common::wait_measured(&mut child);
+    assert_eq!(m.code, 0);
+    m.max_rss_bytes
+}
+
+#[test]
+fn a_slab_task_takes_the_memory_of_its_windows_not_of_the_depth() {
+    let dir = tempfile::tempdir().unwrap();
+    // The same 192×192 slices, 40 and 400 deep (one slice as f32 is 144 KiB:
+    // 400 of them 56 MiB); the last part of each reads the whole volume.
+    let mut peaks = Vec::new();
+    for depth in [40, 400] {
+        let dims = format!("192,192,{depth}");
+        let size = format!("100,100,{}", depth * 2);
+        let vol = synth(
+            dir.path(),
+            &format!("d{depth}"),
+            &["cylinder", "--dims", &dims, "--size", &size],
+        );
+        let v = Volume {
+            path: vol,
+            iso: "15500",
+        };
+        let work = dir.path().join(format!("w{depth}"));
+        ok(&plan(&v, &work, 4, &dir.path().join("m.ply"), &[]), "plan");
+        peaks.push(slab_rss(&work, 3));
+    }
+    let (shallow, deep) = (peaks[0], peaks[1]);
+    assert!(
+        deep < shallow + 24 * 1024 * 1024,
+        "part 3 of 400 slices peaked at {deep} bytes, of 40 slices at {shallow}"
+    );
+}

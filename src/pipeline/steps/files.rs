@@ -200,7 +200,10 @@ impl FrameReader {
         };
         // A frame inside the file, decoding to at most MAX_RATIO times its size:
         // a damaged footer is an error, not a huge allocation.
-        let inside = f.offset.checked_add(f.bytes).is_some_and(|end| end <= self.len);
+        let inside = f
+            .offset
+            .checked_add(f.bytes)
+            .is_some_and(|end| end <= self.len);
         if !inside || f.raw / MAX_RATIO > f.bytes {
             return Err(corrupt());
         }

@@ -373,7 +373,10 @@ impl PartCounts {
 
     /// Adds this part's counts to `r`.
     fn add_to(&self, r: &mut ExtractReport) {
-        for (dst, src) in gradient_fields(&mut r.gradients).into_iter().zip(self.gradients) {
+        for (dst, src) in gradient_fields(&mut r.gradients)
+            .into_iter()
+            .zip(self.gradients)
+        {
             *dst += src;
         }
         for (dst, src) in mesh_fields(&mut r.mesh).into_iter().zip(self.mesh) {
@@ -646,7 +649,10 @@ fn read_merge(plan: &Plan, workdir: &Path, report: &mut ExtractReport) -> Result
             })
             .collect(),
     };
-    for (dst, src) in select_fields(&mut report.selection).into_iter().zip(f.stats) {
+    for (dst, src) in select_fields(&mut report.selection)
+        .into_iter()
+        .zip(f.stats)
+    {
         *dst = src;
     }
     report.mesh.selected = f.selected;
