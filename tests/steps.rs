@@ -365,6 +365,8 @@ fn a_slab_task_takes_the_memory_of_its_windows_not_of_the_depth() {
     let dir = tempfile::tempdir().unwrap();
     // The same 192×192 slices, 40 and 400 deep (one slice as f32 is 144 KiB:
     // 400 of them 56 MiB); the last part of each reads the whole volume.
+    // zstd-compressed, so the input is decoded slice by slice (a memory-mapped
+    // file's pages would count in the RSS as they are read).
     let mut peaks = Vec::new();
     for depth in [40, 400] {
         let dims = format!("192,192,{depth}");
@@ -372,7 +374,15 @@ fn a_slab_task_takes_the_memory_of_its_windows_not_of_the_depth() {
         let vol = synth(
             dir.path(),
             &format!("d{depth}"),
-            &["cylinder", "--dims", &dims, "--size", &size],
+            &[
+                "cylinder",
+                "--dims",
+                &dims,
+                "--size",
+                &size,
+                "--compress",
+                "zstd",
+            ],
         );
         let v = Volume {
             path: vol,
@@ -384,7 +394,7 @@ fn a_slab_task_takes_the_memory_of_its_windows_not_of_the_depth() {
     }
     let (shallow, deep) = (peaks[0], peaks[1]);
     assert!(
-        deep < shallow + 24 * 1024 * 1024,
+        deep < shallow + 6 * 1024 * 1024,
         "part 3 of 400 slices peaked at {deep} bytes, of 40 slices at {shallow}"
     );
 }
