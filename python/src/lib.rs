@@ -608,7 +608,8 @@ fn stitch_step(
         if !keep {
             crease::api::steps::remove_parts(std::path::Path::new(&workdir))?;
         }
-        let v = serde_json::json!({"mesh": r.mesh, "gradients": r.gradients, "selection": r.selection});
+        let v =
+            serde_json::json!({"mesh": r.mesh, "gradients": r.gradients, "selection": r.selection});
         Ok(v.to_string())
     })
     .map_err(to_py)
