@@ -63,3 +63,27 @@ def sharp_edges(
     selective: bool,
 ) -> npt.NDArray[np.uint32]:
     """(SELECTIVE)FINDSHARP's edges as (K, 2) vertex indices."""
+
+def plan_steps(
+    path: str, workdir: str, parts: int, level: Optional[float],
+    gradient: str, method: str, paper: bool, threads: int,
+) -> str:
+    """Write the plan of a run cut into ``parts`` slab parts; its JSON text."""
+
+def volume_dims(path: str) -> Tuple[int, int, int]:
+    """A volume file's grid size (X, Y, Z), from its header."""
+
+def slab_step(
+    path: str, workdir: str, k: int, gradient: str, method: str, paper: bool, threads: int,
+) -> str:
+    """Pass 1 of slab part ``k``; its counts as JSON text."""
+
+def select_step(
+    workdir: str, gradient: str, method: str, paper: bool, threads: int,
+) -> Tuple[int, int]:
+    """The global selection: (candidates, selected)."""
+
+def stitch_step(
+    workdir: str, out: str, gradient: str, method: str, paper: bool, threads: int, keep: bool,
+) -> str:
+    """Write the mesh file of the parts; the mesh counts as JSON text."""
