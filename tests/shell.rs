@@ -5,11 +5,15 @@ mod common;
 
 use common::run;
 
-const SUBCOMMANDS: [&str; 11] = [
+const SUBCOMMANDS: [&str; 15] = [
     "synth",
     "info",
     "gradients",
     "extract",
+    "plan",
+    "slab",
+    "select",
+    "stitch",
     "edges",
     "demo",
     "compare",

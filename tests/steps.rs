@@ -398,3 +398,55 @@ fn a_slab_task_takes_the_memory_of_its_windows_not_of_the_depth() {
         "part 3 of 400 slices peaked at {deep} bytes, of 40 slices at {shallow}"
     );
 }
+
+/// Runs crease in `cwd`, which must succeed.
+fn run_in(cwd: &Path, args: &[&str]) {
+    let out = common::crease()
+        .args(args)
+        .current_dir(cwd)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    ok(&out, args[0]);
+}
+
+#[test]
+fn relative_paths_and_a_gradient_file_are_the_plans_wherever_a_step_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    synth(
+        d,
+        "noisy",
+        &["block", "--dims", "40,40,32", "--noise", "300"],
+    );
+    run_in(d, &["gradients", "noisy.nhdr", "-o", "g.nhdr", "--quiet"]);
+    let common = ["--iso", "15500", "--gradients", "g.nhdr", "--quiet"];
+    let mut args = vec!["extract", "noisy.nhdr", "-o", "x.ply"];
+    args.extend_from_slice(&common);
+    run_in(d, &args);
+    let mut args = vec![
+        "plan",
+        "noisy.nhdr",
+        "-o",
+        "s.ply",
+        "--slabs",
+        "3",
+        "--workdir",
+        "w",
+    ];
+    args.extend_from_slice(&common);
+    run_in(d, &args);
+    // The later steps run elsewhere, naming the work directory absolutely.
+    let work = d.join("w");
+    let elsewhere = tempfile::tempdir().unwrap();
+    let w = work.to_str().unwrap();
+    for k in ["1", "2", "0"] {
+        run_in(
+            elsewhere.path(),
+            &["slab", "--workdir", w, "--slab", k, "--quiet"],
+        );
+    }
+    run_in(elsewhere.path(), &["select", "--workdir", w, "--quiet"]);
+    run_in(elsewhere.path(), &["stitch", "--workdir", w, "--quiet"]);
+    assert!(std::fs::read(d.join("s.ply")).unwrap() == std::fs::read(d.join("x.ply")).unwrap());
+}

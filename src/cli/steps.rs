@@ -75,12 +75,14 @@ struct Replay {
 }
 
 /// Runs `crease plan`.
-pub fn plan(args: PlanArgs) -> Result<()> {
+pub fn plan(mut args: PlanArgs) -> Result<()> {
     refuse_unsupported(&args.extract)?;
+    let cwd = std::env::current_dir().map_err(|e| Error::io(".", e))?;
+    // The plan names its files as every step will, wherever it runs.
+    absolutize(&mut args.extract, &cwd);
     let (extractor, _) = build_extractor(&args.extract)?;
     let input = Input::source(args.extract.input.open()?);
     let mut plan = extractor.plan(input, args.slabs)?;
-    let cwd = std::env::current_dir().map_err(|e| Error::io(".", e))?;
     let argv: Vec<String> = std::env::args().skip(2).collect();
     plan.extra = json!({ "argv": argv, "cwd": cwd });
     plan.write(&args.workdir)?;
@@ -145,13 +147,7 @@ fn replay(step: &StepArgs) -> Result<(Plan, ExtractArgs, Extractor)> {
     let parsed = Replay::try_parse_from(std::iter::once("crease-plan".to_string()).chain(argv))
         .map_err(|e| Error::Usage(format!("the plan's command line no longer parses: {e}")))?;
     let mut a = parsed.plan.extract;
-    let abs = |p: &Path| cwd.join(p);
-    a.input.input = abs(Path::new(&a.input.input)).display().to_string();
-    a.output = abs(&a.output);
-    a.gradients = a
-        .gradients
-        .map(|g| abs(Path::new(&g)).display().to_string());
-    a.temp_dir = a.temp_dir.map(|d| abs(&d));
+    absolutize(&mut a, &cwd);
     a.iso = Some(plan.isovalue().to_string());
     a.progress = ProgressArgs {
         threads: step.progress.threads,
@@ -160,6 +156,16 @@ fn replay(step: &StepArgs) -> Result<(Plan, ExtractArgs, Extractor)> {
     };
     let (extractor, _) = build_extractor(&a)?;
     Ok((plan, a, extractor))
+}
+
+/// The paths of `a` (input, output, gradient file, temporary directory)
+/// resolved against `cwd`, the directory `crease plan` ran in.
+fn absolutize(a: &mut ExtractArgs, cwd: &Path) {
+    let abs = |p: &str| cwd.join(p).display().to_string();
+    a.input.input = abs(&a.input.input);
+    a.output = cwd.join(&a.output);
+    a.gradients = a.gradients.as_deref().map(abs);
+    a.temp_dir = a.temp_dir.as_ref().map(|d| cwd.join(d));
 }
 
 /// Runs `crease slab`.
