@@ -162,7 +162,7 @@ fn replay(step: &StepArgs) -> Result<(Plan, ExtractArgs, Extractor)> {
 /// resolved against `cwd`, the directory `crease plan` ran in.
 fn absolutize(a: &mut ExtractArgs, cwd: &Path) {
     let abs = |p: &str| cwd.join(p).display().to_string();
-    a.input.input = abs(&a.input.input);
+    a.input.input = cwd.join(&a.input.input).display().to_string();
     a.output = cwd.join(&a.output);
     a.gradients = a.gradients.as_deref().map(abs);
     a.temp_dir = a.temp_dir.as_ref().map(|d| cwd.join(d));
