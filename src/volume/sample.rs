@@ -3,6 +3,14 @@
 
 use super::{Dtype, Endian};
 
+/// The host's byte order: what decoders that hand back samples in memory
+/// (TIFF's `read_image_bytes`, `zarrs`) produce, whatever the file's order.
+pub const NATIVE_ENDIAN: Endian = if cfg!(target_endian = "big") {
+    Endian::Big
+} else {
+    Endian::Little
+};
+
 macro_rules! decode_as {
     ($ty:ty, $n:expr, $bytes:expr, $out:expr, $endian:expr) => {{
         for (o, c) in $out.iter_mut().zip($bytes.chunks_exact($n)) {

@@ -20,8 +20,8 @@
 
 use super::bytes::{check_spacing, volume_bytes};
 use super::files::stack_files;
-use super::sample::decode;
-use super::{Dtype, Endian, Grid, RawLayout, SliceSource, VolumeInfo};
+use super::sample::{decode, NATIVE_ENDIAN};
+use super::{Dtype, Grid, RawLayout, SliceSource, VolumeInfo};
 use crate::error::{Error, Result};
 use std::fs::File;
 use std::io::BufReader;
@@ -33,12 +33,6 @@ use tiff::{ColorType, TiffError};
 /// A TIFF decoder over a buffered file.
 type TiffDecoder = Decoder<BufReader<File>>;
 
-/// Byte order of the samples `read_image_bytes` returns (the host's).
-const NATIVE: Endian = if cfg!(target_endian = "big") {
-    Endian::Big
-} else {
-    Endian::Little
-};
 
 /// True for the names a TIFF stack is made of (`.tif`, `.tiff`, any case).
 pub fn is_tiff_name(name: &str) -> bool {
@@ -120,7 +114,7 @@ pub fn open_tiff(path: &str, layout: &RawLayout) -> Result<Box<dyn SliceSource>>
         path: path.to_string(),
         grid: Grid::new(dims, spacing),
         dtype: first.dtype,
-        endian: NATIVE,
+        endian: NATIVE_ENDIAN,
         format: format!("{what}, {count} {unit}, {compression}; {source}"),
         components: 1,
     };
@@ -463,7 +457,7 @@ impl SliceSource for TiffSource {
             )));
         }
         self.read_slice(z)?;
-        decode(&self.buf, self.info.dtype, NATIVE, out);
+        decode(&self.buf, self.info.dtype, NATIVE_ENDIAN, out);
         self.z += 1;
         if self.z == nz {
             self.pages = None;
@@ -529,7 +523,7 @@ pub fn read_slice_file(
     }
     dec.read_image_bytes(buf)
         .map_err(|e| tiff_error(file, None, e))?;
-    decode(buf, f.dtype, NATIVE, out);
+    decode(buf, f.dtype, NATIVE_ENDIAN, out);
     Ok(())
 }
 
