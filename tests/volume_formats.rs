@@ -515,7 +515,7 @@ proptest! {
             Kind::Mapped(k) => {
                 let p = dir.path().join("v.raw");
                 std::fs::write(&p, &data).unwrap();
-                (p, OpenOptions { map_window_bytes: k * slice_len * 2 })
+                (p, OpenOptions { map_window_bytes: k * slice_len * 2, ..OpenOptions::default() })
             }
             Kind::Zstd => {
                 let p = dir.path().join("v.raw.zst");

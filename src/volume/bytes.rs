@@ -104,12 +104,17 @@ pub struct OpenOptions {
     /// The most bytes mapped at a time by [`MappedSource`] (at least one slice is
     /// always mapped). Smaller values trade a few more `mmap` calls for less RSS.
     pub map_window_bytes: usize,
+    /// The most decoded bytes a Zarr reader holds for one z layer of chunks
+    /// ([`LAYER_BUDGET_BYTES`](super::zarr::LAYER_BUDGET_BYTES) by default);
+    /// deeper layers are read slice by slice.
+    pub zarr_layer_bytes: usize,
 }
 
 impl Default for OpenOptions {
     fn default() -> Self {
         OpenOptions {
             map_window_bytes: MAP_WINDOW_BYTES,
+            zarr_layer_bytes: super::zarr::LAYER_BUDGET_BYTES,
         }
     }
 }

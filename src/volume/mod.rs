@@ -26,6 +26,7 @@ pub mod text;
 pub mod tiff;
 pub mod vgi;
 pub mod writer;
+pub mod zarr;
 
 pub use open::open;
 // The shared types now live in `crate::grid`; re-exported at their old paths.

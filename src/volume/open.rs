@@ -1,7 +1,8 @@
 //! [`open`]: the one entry point from a path to a [`SliceSource`].
 //!
 //! The format follows the extension: `.nrrd`/`.nhdr` NRRD, `.mhd`/`.mha`
-//! MetaImage, `.vgi` VGStudio, `.tif`/`.tiff` (multi-page) TIFF, `.dcm` or a
+//! MetaImage, `.vgi` VGStudio, a directory holding `.zarray`, `.zgroup` or
+//! `zarr.json` (or named `*.zarr`) a Zarr array, `.tif`/`.tiff` (multi-page) TIFF, `.dcm` or a
 //! file with the DICOM marker a DICOM series (the file's, from its folder), a
 //! directory or a glob pattern (`scan/slice_*.tif`) a TIFF stack — or a DICOM
 //! series when it holds DICOM files and no TIFF name —, `-` stdin (raw),
@@ -43,6 +44,8 @@ pub fn open_with(
         open_meta(path, layout, opts)
     } else if lower.ends_with(".vgi") {
         open_vgi(path, layout, opts)
+    } else if super::zarr::is_zarr_path(path) {
+        super::zarr::open_zarr(path, layout, opts)
     } else if super::dicom::is_dicom_input(path) {
         super::dicom::open_dicom(path, layout)
     } else if is_tiff_name(&lower)

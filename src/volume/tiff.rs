@@ -33,7 +33,6 @@ use tiff::{ColorType, TiffError};
 /// A TIFF decoder over a buffered file.
 type TiffDecoder = Decoder<BufReader<File>>;
 
-
 /// True for the names a TIFF stack is made of (`.tif`, `.tiff`, any case).
 pub fn is_tiff_name(name: &str) -> bool {
     let n = name.to_ascii_lowercase();
