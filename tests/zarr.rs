@@ -103,6 +103,8 @@ struct Layout {
     compressor: serde_json::Value,
     /// A leading axis of size 1 (`(1, Z, Y, X)`).
     leading_one: bool,
+    /// v3 only: the whole `codecs` list, instead of bytes + `compressor`.
+    codecs: Option<serde_json::Value>,
 }
 
 impl Layout {
@@ -114,6 +116,7 @@ impl Layout {
             endian: "little",
             compressor,
             leading_one: false,
+            codecs: None,
         }
     }
 
@@ -125,6 +128,7 @@ impl Layout {
             endian: "little",
             compressor,
             leading_one: false,
+            codecs: None,
         }
     }
 
@@ -155,6 +159,7 @@ impl Layout {
             if !self.compressor.is_null() {
                 codecs.push(self.compressor.clone());
             }
+            let codecs = self.codecs.clone().unwrap_or(json!(codecs));
             let m = json!({
                 "zarr_format": 3, "node_type": "array", "shape": self.shape(dims),
                 "data_type": self.dtype,
@@ -241,6 +246,13 @@ fn round_trip_cases(root: &Path, slices: &[Vec<f32>]) -> Vec<(String, PathBuf, V
     big_endian.endian = "big";
     let mut four_d = Layout::v3([8, 36, 40], "uint16", zstd.clone());
     four_d.leading_one = true;
+    // Shards of 8 slices, each of 2 x 2 x 2 inner chunks, as OME-Zarr 0.5 writers make them.
+    let mut sharded = Layout::v3([8, 36, 40], "uint16", json!(null));
+    sharded.codecs = Some(json!([{"name": "sharding_indexed", "configuration": {
+        "chunk_shape": [4, 18, 20],
+        "codecs": [{"name": "bytes", "configuration": {"endian": "little"}}, zstd],
+        "index_codecs": [{"name": "bytes", "configuration": {"endian": "little"}}, {"name": "crc32c"}],
+        "index_location": "end"}}]));
     let layouts = [
         (
             "v2 one slice per chunk, raw",
@@ -270,6 +282,7 @@ fn round_trip_cases(root: &Path, slices: &[Vec<f32>]) -> Vec<(String, PathBuf, V
         ("v3 f32 blosc", Layout::v3([8, 36, 40], "float32", blosc)),
         ("v3 i32 raw", Layout::v3([16, 36, 40], "int32", json!(null))),
         ("v3 (1, Z, Y, X)", four_d),
+        ("v3 sharded", sharded),
     ];
     let spacing = vec!["--spacing".to_string(), spacing_flag()];
     let mut cases = Vec::new();
@@ -539,7 +552,14 @@ fn bad_zarr_inputs_fail_cleanly_naming_the_problem() {
     let layout = Layout::v2([10, 36, 40], "<u2", json!({"id": "bz2", "level": 1}));
     let (name, text) = layout.metadata(DIMS, json!({}));
     std::fs::write(bz2.join(name), text).unwrap();
-    assert_extract_fails(&bz2, &["bz2.zarr", "bz2"]);
+    assert_extract_fails(
+        &bz2,
+        &[
+            "bz2.zarr",
+            "codec bz2 is not supported",
+            "reads the Zarr codecs",
+        ],
+    );
 
     // A group of several arrays names them; an empty group says so.
     let several = root.join("several.zarr");

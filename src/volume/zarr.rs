@@ -32,9 +32,10 @@ use zarrs::array::data_type::{
     Float32DataType, Float64DataType, Int16DataType, Int32DataType, Int8DataType, UInt16DataType,
     UInt32DataType, UInt8DataType,
 };
-use zarrs::array::{Array, ArrayBytes, DataType};
+use zarrs::array::{Array, ArrayBytes, ArrayCreateError, DataType};
 use zarrs::filesystem::FilesystemStore;
 use zarrs::group::Group;
+use zarrs::plugin::PluginCreateError;
 
 /// The most bytes of decoded samples one chunk layer may take before the reader
 /// falls back to reading slice by slice (256 MiB: a 4096² u16 layer of 8
@@ -67,8 +68,8 @@ pub fn open_zarr(
 ) -> Result<Box<dyn SliceSource>> {
     let store = open_store(path)?;
     let located = locate_array(path, &store)?;
-    let array = FsArray::open(store, &located.array_path)
-        .map_err(|e| Error::input(path, format!("cannot open the Zarr array: {e}")))?;
+    let array =
+        FsArray::open(store, &located.array_path).map_err(|e| array_open_error(path, &e))?;
     let shape = VolumeShape::of(path, array.shape())?;
     let dtype = crease_dtype(path, array.data_type(), &metadata_json(&array))?;
     volume_bytes(shape.dims, 1, dtype.size()).map_err(|m| Error::input(path, m))?;
@@ -99,6 +100,23 @@ pub fn open_zarr(
         layer_z: 0..0,
         z: 0,
     }))
+}
+
+/// The codecs this build decodes, named as the metadata names them.
+pub const SUPPORTED_CODECS: &str =
+    "bytes, transpose, gzip, zlib, zstd, blosc, sharding_indexed, crc32c";
+
+/// A failure to open the array, with the supported codecs when the cause is
+/// one `zarrs` (as built here) does not know.
+fn array_open_error(path: &str, e: &ArrayCreateError) -> Error {
+    let hint = match e {
+        ArrayCreateError::CodecsCreateError(PluginCreateError::Unsupported(_))
+        | ArrayCreateError::UnsupportedZarrV2Array(_) => {
+            format!(" (crease reads the Zarr codecs {SUPPORTED_CODECS})")
+        }
+        _ => String::new(),
+    };
+    Error::input(path, format!("cannot open the Zarr array: {e}{hint}"))
 }
 
 /// The filesystem store rooted at `path`, or an error saying why it is not one.
@@ -427,18 +445,24 @@ fn codec_names(metadata: &Value) -> Vec<String> {
 /// How the slices are read.
 #[derive(Clone, Debug, PartialEq, Eq)]
 enum Reading {
-    /// One z layer of chunks at a time: the layers' z ranges, in order.
-    Layers(Vec<Range<usize>>),
-    /// Slice by slice (a layer is over the budget, which is given).
+    /// One z layer of chunks at a time.
+    Layers {
+        /// The layers' z ranges, in order.
+        ranges: Vec<Range<usize>>,
+        /// The largest layer's decoded bytes (what the reader holds at most).
+        layer_bytes: u64,
+    },
+    /// Slice by slice: a layer is over the budget.
     PerSlice {
-        /// The largest layer's bytes.
+        /// The largest layer's decoded bytes.
         layer_bytes: u64,
         /// The budget it exceeds.
         budget: usize,
     },
 }
 
-/// Reads by layers when the largest chunk layer fits `budget`, else per slice.
+/// Reads by layers when the largest chunk layer fits `budget` (or is one
+/// slice deep, which must be held anyway), else per slice.
 fn plan_reading(
     path: &str,
     array: &FsArray,
@@ -446,18 +470,26 @@ fn plan_reading(
     dtype: Dtype,
     budget: usize,
 ) -> Result<Reading> {
-    let layers = chunk_layers(path, array, shape)?;
+    let ranges = chunk_layers(path, array, shape)?;
     let slice_bytes = (shape.dims[0] * shape.dims[1] * dtype.size()) as u64;
-    let deepest = layers.iter().map(|r| r.len()).max().unwrap_or(1) as u64;
+    let deepest = ranges.iter().map(|r| r.len()).max().unwrap_or(1) as u64;
     let layer_bytes = deepest.saturating_mul(slice_bytes);
-    if layer_bytes <= budget as u64 {
-        Ok(Reading::Layers(layers))
+    if deepest == 1 || layer_bytes <= budget as u64 {
+        Ok(Reading::Layers {
+            ranges,
+            layer_bytes,
+        })
     } else {
         Ok(Reading::PerSlice {
             layer_bytes,
             budget,
         })
     }
+}
+
+/// Bytes in MiB with one decimal, for the format line.
+fn mib(bytes: u64) -> String {
+    format!("{:.1} MiB", bytes as f64 / (1u64 << 20) as f64)
 }
 
 /// The z ranges of the chunk layers, clipped to the array.
@@ -500,15 +532,20 @@ fn describe(array: &FsArray, located: &LocatedArray, reading: &Reading, spacing:
         })
         .unwrap_or_else(|_| "irregular".into());
     let reads = match reading {
-        Reading::Layers(_) => "each chunk layer decoded once".to_string(),
+        Reading::Layers { layer_bytes, .. } => {
+            format!(
+                "each chunk layer decoded once (at most {} held)",
+                mib(*layer_bytes)
+            )
+        }
         Reading::PerSlice {
             layer_bytes,
             budget,
         } => format!(
-            "read slice by slice, each chunk decoded once per slice: a chunk layer is {} MiB, \
-             over the {} MiB budget",
-            layer_bytes >> 20,
-            budget >> 20
+            "read slice by slice, each chunk decoded once per slice: a chunk layer is {}, \
+             over the {} budget",
+            mib(*layer_bytes),
+            mib(*budget as u64)
         ),
     };
     format!(
@@ -550,7 +587,7 @@ impl ZarrSource {
     /// alone when reading per slice. The old layer is freed first.
     fn load(&mut self, z: usize) -> Result<()> {
         let range = match &self.reading {
-            Reading::Layers(layers) => layers
+            Reading::Layers { ranges, .. } => ranges
                 .iter()
                 .find(|r| r.contains(&z))
                 .cloned()
