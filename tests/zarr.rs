@@ -373,6 +373,12 @@ fn info_says_version_chunks_codecs_dtype_and_the_ome_spacing() {
     ] {
         assert!(text.contains(want), "info lacks {want:?}:\n{text}");
     }
+    // Level 0 named directly still takes its scale from the group.
+    let out = run(&["info", s(&ome.join("0")), "--json"]);
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["spacing"], json!(SPACING));
+    let format = j["format"].as_str().unwrap();
+    assert!(format.contains("array, level 0 of an OME-Zarr multiscales group"), "{format}");
     // --spacing still overrides the scale.
     let out = run(&["info", s(&ome), "--json", "--spacing", "1,2,3"]);
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();

@@ -182,11 +182,7 @@ fn node_kind(path: &str) -> Result<NodeKind> {
 /// multiscale group, or the one array of a group.
 fn locate_array(path: &str, store: &Arc<FilesystemStore>) -> Result<LocatedArray> {
     if node_kind(path)? == NodeKind::Array {
-        return Ok(LocatedArray {
-            array_path: "/".into(),
-            found_as: "array".into(),
-            ome_spacing: None,
-        });
+        return locate_array_itself(path);
     }
     let group = Group::open(store.clone(), "/")
         .map_err(|e| Error::input(path, format!("cannot open the Zarr group: {e}")))?;
@@ -244,17 +240,75 @@ fn locate_ome_level0(path: &str, multiscale: &Value) -> Result<LocatedArray> {
         .get("path")
         .and_then(Value::as_str)
         .ok_or_else(|| bad("datasets[0] has no path"))?;
-    let dataset_scale = scale_of(level0.get("coordinateTransformations"));
-    let global_scale = scale_of(multiscale.get("coordinateTransformations"));
-    let ome_spacing = match (dataset_scale, global_scale) {
-        (None, None) => None,
-        (d, g) => Some(zyx_scale_to_spacing(path, d, g, multiscale)?),
-    };
     Ok(LocatedArray {
         array_path: format!("/{}", level_path.trim_matches('/')),
         found_as: format!("OME-Zarr multiscales, level 0 = {level_path}"),
+        ome_spacing: dataset_spacing(path, multiscale, level0)?,
+    })
+}
+
+/// `path` as the array: with the scale its parent OME-Zarr group gives it
+/// when `path` is one of that group's levels (`image.zarr/0`).
+fn locate_array_itself(path: &str) -> Result<LocatedArray> {
+    let p = Path::new(path.trim_end_matches('/'));
+    let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+    let parent_attributes = p.parent().and_then(group_attributes_on_disk);
+    let level = parent_attributes.as_ref().and_then(|attributes| {
+        let multiscale = ome_multiscale(attributes)?;
+        let datasets = multiscale.get("datasets")?.as_array()?;
+        let dataset = datasets
+            .iter()
+            .find(|d| d.get("path").and_then(Value::as_str) == Some(name))?;
+        Some((multiscale, dataset))
+    });
+    let (found_as, ome_spacing) = match level {
+        Some((multiscale, dataset)) => (
+            format!("array, level {name} of an OME-Zarr multiscales group"),
+            dataset_spacing(path, multiscale, dataset)?,
+        ),
+        None => ("array".to_string(), None),
+    };
+    Ok(LocatedArray {
+        array_path: "/".into(),
+        found_as,
         ome_spacing,
     })
+}
+
+/// The attributes of the group at `dir` (`.zattrs` of v2, `zarr.json` of v3),
+/// if it is one whose metadata parses.
+fn group_attributes_on_disk(dir: &Path) -> Option<serde_json::Map<String, Value>> {
+    let read = |name: &str| -> Option<Value> {
+        serde_json::from_str(&std::fs::read_to_string(dir.join(name)).ok()?).ok()
+    };
+    let attributes = if dir.join(".zgroup").is_file() {
+        read(".zattrs")?
+    } else {
+        let metadata = read("zarr.json")?;
+        if metadata.get("node_type")?.as_str()? != "group" {
+            return None;
+        }
+        metadata.get("attributes")?.clone()
+    };
+    match attributes {
+        Value::Object(map) => Some(map),
+        _ => None,
+    }
+}
+
+/// The spacing one level (`dataset`) of an OME-Zarr multiscale gives, if any
+/// scale applies to it.
+fn dataset_spacing(
+    path: &str,
+    multiscale: &Value,
+    dataset: &Value,
+) -> Result<Option<([f64; 3], String)>> {
+    let dataset_scale = scale_of(dataset.get("coordinateTransformations"));
+    let global_scale = scale_of(multiscale.get("coordinateTransformations"));
+    match (dataset_scale, global_scale) {
+        (None, None) => Ok(None),
+        (d, g) => Ok(Some(zyx_scale_to_spacing(path, d, g, multiscale)?)),
+    }
 }
 
 /// The `scale` vector of a list of OME-Zarr coordinate transformations.
