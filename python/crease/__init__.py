@@ -332,7 +332,8 @@ def extract_file(
     Memory stays flat in the number of slices: the volume is never loaded
     whole. Every input format of the command line: NRRD (``.nrrd``,
     ``.nhdr``), MetaImage (``.mhd``, ``.mha``), TIFF (multi-page, a folder or
-    a glob of slices), VGStudio ``.vgi``, raw (also ``.raw.zst``, ``.raw.gz``).
+    a glob of slices), VGStudio ``.vgi``, Zarr v2/v3 (an array directory, a
+    one-array group, OME-Zarr level 0), raw (also ``.raw.zst``, ``.raw.gz``).
 
     Parameters
     ----------

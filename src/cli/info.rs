@@ -13,7 +13,7 @@ use serde_json::json;
 #[derive(Args, Debug)]
 #[command(mut_arg("input", |a| a.help(
     "Input volume (.nrrd, .nhdr, .mhd, .mha, .vgi, .tif/.tiff, a directory or quoted \
-     glob of TIFF slices or DICOM files (several series: listed), .dcm, raw, *.raw.zst, - for stdin) or mesh (.ply; .stl, .vtp, .off, \
+     glob of TIFF slices or DICOM files (several series: listed), .dcm, a Zarr array or group, raw, *.raw.zst, - for stdin) or mesh (.ply; .stl, .vtp, .off, \
      .obj are recognised but not read)"
 )))]
 pub struct InfoArgs {

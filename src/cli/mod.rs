@@ -79,8 +79,9 @@ pub fn run(cli: Cli) -> Result<()> {
 #[derive(Args, Debug, Clone)]
 pub struct InputArgs {
     /// Input volume: .nrrd, .nhdr, .mhd, .mha, .vgi, .tif/.tiff (multi-page), a directory or
-    /// glob (scan/slice_*.tif) of TIFF slices or of DICOM files (one series; .dcm), a raw
-    /// file, *.raw.zst, or - for stdin.
+    /// glob (scan/slice_*.tif) of TIFF slices or of DICOM files (one series; .dcm), a Zarr
+    /// v2/v3 array directory (or a one-array group, or an OME-Zarr image), a raw file,
+    /// *.raw.zst, or - for stdin.
     pub input: String,
     /// Grid size X,Y,Z (raw input and stdin).
     #[arg(long, value_parser = parse_dims)]
