@@ -18,7 +18,7 @@
 
 mod common;
 
-use common::{assert_clean_failure, crease, run, wait_measured};
+use common::{assert_clean_failure, crease, run, run_ok, wait_measured};
 use crease::volume::bytes::OpenOptions;
 use crease::volume::open::open_with;
 use crease::volume::{open, RawLayout};
@@ -63,7 +63,7 @@ fn read_all(path: &Path, opts: &OpenOptions) -> (Vec<Vec<f32>>, String) {
 fn reference(dir: &Path) -> (PathBuf, Vec<Vec<f32>>) {
     let nrrd = dir.join("ref.nrrd");
     let dims = format!("{},{},{}", DIMS[0], DIMS[1], DIMS[2]);
-    let out = run(&[
+    run_ok(&[
         "synth",
         "block",
         "--dims",
@@ -79,11 +79,6 @@ fn reference(dir: &Path) -> (PathBuf, Vec<Vec<f32>>) {
         "-o",
         s(&nrrd),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let (slices, _) = read_all(&nrrd, &OpenOptions::default());
     (nrrd, slices)
 }
@@ -319,13 +314,7 @@ fn every_zarr_layout_extracts_the_same_mesh_bytes_as_nrrd() {
         let mesh = root.join(format!("mesh{i}.ply"));
         let mut args = vec!["extract", s(input), "--iso", ISO, "--quiet", "-o", s(&mesh)];
         args.extend(extra.iter().map(String::as_str));
-        let out = run(&args);
-        assert!(
-            out.status.success(),
-            "{}: {}",
-            input.display(),
-            String::from_utf8_lossy(&out.stderr)
-        );
+        run_ok(&args);
         std::fs::read(&mesh).unwrap()
     };
     let want = mesh_of(&nrrd, &[], 0);
@@ -354,13 +343,8 @@ fn info_says_version_chunks_codecs_dtype_and_the_ome_spacing() {
         &slices,
         &Layout::v3([7, 36, 40], "uint16", zstd),
     );
-    let out = run(&["info", s(&ome)]);
+    let out = run_ok(&["info", s(&ome)]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     for want in [
         "Zarr v3 OME-Zarr multiscales, level 0 = 0",
         "chunks 7x36x40 (z,y,x)",
@@ -374,11 +358,14 @@ fn info_says_version_chunks_codecs_dtype_and_the_ome_spacing() {
         assert!(text.contains(want), "info lacks {want:?}:\n{text}");
     }
     // Level 0 named directly still takes its scale from the group.
-    let out = run(&["info", s(&ome.join("0")), "--json"]);
+    let out = run_ok(&["info", s(&ome.join("0")), "--json"]);
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(j["spacing"], json!(SPACING));
     let format = j["format"].as_str().unwrap();
-    assert!(format.contains("array, level 0 of an OME-Zarr multiscales group"), "{format}");
+    assert!(
+        format.contains("array, level 0 of an OME-Zarr multiscales group"),
+        "{format}"
+    );
     // --spacing still overrides the scale.
     let out = run(&["info", s(&ome), "--json", "--spacing", "1,2,3"]);
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -391,12 +378,7 @@ fn info_says_version_chunks_codecs_dtype_and_the_ome_spacing() {
     let v2 = dir.path().join("v2.zarr");
     let layout = Layout::v2([7, 16, 24], ">u2", json!({"id": "zlib", "level": 1}));
     write_zarr(&v2, DIMS, &slices, &layout);
-    let out = run(&["info", s(&v2), "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(&["info", s(&v2), "--json"]);
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(j["dims"], json!(DIMS));
     assert_eq!(j["dtype"], "u16");
@@ -585,7 +567,7 @@ fn bad_zarr_inputs_fail_cleanly_naming_the_problem() {
 fn zarr_extract_rss(root: &Path, depth: usize) -> u64 {
     let dims = format!("256,256,{depth}");
     let nrrd = root.join(format!("box{depth}.nrrd"));
-    let out = run(&[
+    run_ok(&[
         "synth",
         "box",
         "--dims",
@@ -595,11 +577,6 @@ fn zarr_extract_rss(root: &Path, depth: usize) -> u64 {
         "-o",
         s(&nrrd),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let zarr = root.join(format!("box{depth}.zarr"));
     let zstd = json!({"name": "zstd", "configuration": {"level": 1, "checksum": false}});
     let layout = Layout::v3([16, 256, 256], "uint16", zstd);

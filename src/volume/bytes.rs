@@ -370,8 +370,9 @@ fn plain_data_start(
     Ok(data_start)
 }
 
-/// Checks the caller's buffer and the slice counter shared by both sources.
-fn check_request(info: &VolumeInfo, z: usize, out: &[f32]) -> Result<()> {
+/// Checks the caller's buffer and the slice counter shared by both sources
+/// (and by the Zarr reader).
+pub(crate) fn check_request(info: &VolumeInfo, z: usize, out: &[f32]) -> Result<()> {
     let nz = info.grid.dims[2];
     if z >= nz {
         return Err(Error::Other(format!(

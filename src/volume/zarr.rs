@@ -20,7 +20,7 @@
 //!
 //! A chunk missing from the store reads as the fill value, as Zarr specifies.
 
-use super::bytes::{check_spacing, volume_bytes, OpenOptions};
+use super::bytes::{check_request, check_spacing, volume_bytes, OpenOptions};
 use super::sample::{decode, NATIVE_ENDIAN};
 use super::{Dtype, Endian, Grid, RawLayout, SliceSource, VolumeInfo};
 use crate::error::{Error, Result};
@@ -663,15 +663,8 @@ impl SliceSource for ZarrSource {
 
     fn next_slice(&mut self, out: &mut [f32]) -> Result<()> {
         let z = self.z;
-        let nz = self.info.grid.dims[2];
+        check_request(&self.info, z, out)?;
         let n = self.info.grid.slice_len();
-        if z >= nz || out.len() != n {
-            return Err(Error::Other(format!(
-                "{}: internal: slice {z} of {nz} requested with a buffer of {} values",
-                self.info.path,
-                out.len()
-            )));
-        }
         if !self.layer_z.contains(&z) {
             self.load(z)?;
         }
@@ -682,7 +675,7 @@ impl SliceSource for ZarrSource {
         })?;
         decode(bytes, self.info.dtype, NATIVE_ENDIAN, out);
         self.z += 1;
-        if self.z == nz {
+        if self.z == self.info.grid.dims[2] {
             self.layer = Vec::new();
         }
         Ok(())

@@ -23,6 +23,19 @@ pub fn run(args: &[&str]) -> Output {
 }
 
 /// Runs crease with `args`, which must succeed (else the test fails with its
+/// stderr), and returns its output.
+pub fn run_ok(args: &[&str]) -> Output {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "crease {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Runs crease with `args`, which must succeed (else the test fails with its
 /// stderr), and returns the JSON it wrote to `report` (the run's `--report`).
 pub fn run_for_report(args: &[&str], report: &std::path::Path) -> serde_json::Value {
     let out = run(args);
