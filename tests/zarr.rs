@@ -408,20 +408,18 @@ fn a_layer_over_the_budget_is_read_slice_by_slice_with_the_same_samples() {
         &Layout::v3([16, 36, 40], "uint16", zstd),
     );
     let slice_bytes = DIMS[0] * DIMS[1] * 2;
-    let tight = OpenOptions {
-        zarr_layer_bytes: 15 * slice_bytes,
-        ..OpenOptions::default()
-    };
-    let (read, format) = read_all(&zarr, &tight);
-    assert!(read == slices, "per-slice samples differ");
-    assert!(format.contains("read slice by slice"), "{format}");
-    let roomy = OpenOptions {
-        zarr_layer_bytes: 16 * slice_bytes,
-        ..OpenOptions::default()
-    };
-    let (read, format) = read_all(&zarr, &roomy);
-    assert!(read == slices, "layered samples differ");
-    assert!(format.contains("each chunk layer decoded once"), "{format}");
+    for (layers, expect) in [
+        (15, "read slice by slice"),
+        (16, "each chunk layer decoded once"),
+    ] {
+        let opts = OpenOptions {
+            zarr_layer_bytes: layers * slice_bytes,
+            ..OpenOptions::default()
+        };
+        let (read, format) = read_all(&zarr, &opts);
+        assert!(read == slices, "budget of {layers} slices: samples differ");
+        assert!(format.contains(expect), "{format}");
+    }
 }
 
 #[test]
@@ -444,6 +442,12 @@ fn a_missing_chunk_reads_as_the_fill_value() {
             assert!(got == want, "slice {z} differs");
         }
     }
+}
+
+/// Cuts the file at `path` to half its length.
+fn truncate_half(path: &Path) {
+    let bytes = std::fs::read(path).unwrap();
+    std::fs::write(path, &bytes[..bytes.len() / 2]).unwrap();
 }
 
 /// Runs `extract` on `input`, which must fail with exit 2 and every needle,
@@ -487,12 +491,10 @@ fn bad_zarr_inputs_fail_cleanly_naming_the_problem() {
         &["shapeless.zarr", "cannot open the Zarr array"],
     );
 
-    // A truncated chunk.
+    // A truncated chunk, raw and zstd-compressed.
     let truncated = root.join("truncated.zarr");
     write_zarr(&truncated, DIMS, &slices, &raw);
-    let chunk = truncated.join("c/2/0/0");
-    let bytes = std::fs::read(&chunk).unwrap();
-    std::fs::write(&chunk, &bytes[..bytes.len() / 2]).unwrap();
+    truncate_half(&truncated.join("c/2/0/0"));
     assert_extract_fails(&truncated, &["truncated.zarr", "slices 20..30"]);
     let zstd = json!({"name": "zstd", "configuration": {"level": 3, "checksum": false}});
     let squeezed = root.join("squeezed.zarr");
@@ -502,9 +504,7 @@ fn bad_zarr_inputs_fail_cleanly_naming_the_problem() {
         &slices,
         &Layout::v3([10, 36, 40], "uint16", zstd),
     );
-    let chunk = squeezed.join("c/1/0/0");
-    let bytes = std::fs::read(&chunk).unwrap();
-    std::fs::write(&chunk, &bytes[..bytes.len() / 2]).unwrap();
+    truncate_half(&squeezed.join("c/1/0/0"));
     assert_extract_fails(&squeezed, &["squeezed.zarr", "slices 10..20"]);
 
     // Wrong dimensionality: 2-D, and 4-D with a leading axis of 2.
