@@ -104,12 +104,17 @@ pub struct OpenOptions {
     /// The most bytes mapped at a time by [`MappedSource`] (at least one slice is
     /// always mapped). Smaller values trade a few more `mmap` calls for less RSS.
     pub map_window_bytes: usize,
+    /// The most decoded bytes a Zarr reader holds for one z layer of chunks
+    /// ([`LAYER_BUDGET_BYTES`](super::zarr::LAYER_BUDGET_BYTES) by default);
+    /// deeper layers are read slice by slice.
+    pub zarr_layer_bytes: usize,
 }
 
 impl Default for OpenOptions {
     fn default() -> Self {
         OpenOptions {
             map_window_bytes: MAP_WINDOW_BYTES,
+            zarr_layer_bytes: super::zarr::LAYER_BUDGET_BYTES,
         }
     }
 }
@@ -365,8 +370,9 @@ fn plain_data_start(
     Ok(data_start)
 }
 
-/// Checks the caller's buffer and the slice counter shared by both sources.
-fn check_request(info: &VolumeInfo, z: usize, out: &[f32]) -> Result<()> {
+/// Checks the caller's buffer and the slice counter shared by both sources
+/// (and by the Zarr reader).
+pub(crate) fn check_request(info: &VolumeInfo, z: usize, out: &[f32]) -> Result<()> {
     let nz = info.grid.dims[2];
     if z >= nz {
         return Err(Error::Other(format!(
