@@ -169,7 +169,7 @@ fn a_non_manifold_diagonal_is_split_the_other_way() {
     let non_manifold = |r: &Value| r["sharp_graph"]["mesh_edges"]["non_manifold_edges"].as_u64();
     // The case was found before the edge checks; they stay off so it keeps
     // the diagonal this test is about.
-    let off = ["--max-curvature-share", "0", "--min-sharp-planes", "0"];
+    let off = ["--max-curvature-share", "0"];
     let kept = case_report(
         dir.path(),
         "pocket",
@@ -185,9 +185,10 @@ fn a_non_manifold_diagonal_is_split_the_other_way() {
 }
 
 /// A torus (no sharp feature) and a box in the same scan: the edge checks
-/// (`--max-curvature-share`, `--min-sharp-planes`) remove the false edges that
-/// the singular values find on the torus's tightly curved tube, and leave
-/// every edge and corner of the box.
+/// remove false edges that the singular values find on the torus's tightly
+/// curved tube — the curvature share (default) more than half of them, with
+/// `--min-sharp-planes 6` nearly all — and leave every edge and corner of the
+/// box.
 #[test]
 fn curved_faces_are_not_taken_for_edges() {
     let dir = tempfile::tempdir().unwrap();
@@ -210,15 +211,27 @@ fn curved_faces_are_not_taken_for_edges() {
             "f32",
         ]
     };
-    let off = ["--max-curvature-share", "0", "--min-sharp-planes", "0"];
     let edges = |r: &Value| r["sharp_graph"]["edges"].as_u64().unwrap();
+    let off = ["--max-curvature-share", "0"];
     let torus_off = case_report(dir.path(), "torus", &scan("torus"), &off);
-    assert_eq!(torus_off["parameters"]["position"]["min_sharp_planes"], 0);
-    assert!(edges(&torus_off) > 50, "{}", torus_off["sharp_graph"]);
+    assert_eq!(
+        torus_off["parameters"]["position"]["max_curvature_share"],
+        0.0
+    );
     let torus = case_report(dir.path(), "torus", &scan("torus"), &[]);
-    assert!(edges(&torus) <= 3, "{}", torus["sharp_graph"]);
-    let cube = case_report(dir.path(), "box", &scan("box"), &[]);
-    let truth = &cube["sharp_graph"]["truth"];
-    assert_eq!(truth["degree_error"], 0, "{truth}");
-    assert_eq!(truth["corners_matched"], 8, "{truth}");
+    assert!(
+        edges(&torus) * 2 < edges(&torus_off),
+        "{} vs {}",
+        edges(&torus),
+        edges(&torus_off)
+    );
+    let strict = ["--min-sharp-planes", "6"];
+    let torus_strict = case_report(dir.path(), "torus", &scan("torus"), &strict);
+    assert!(edges(&torus_strict) <= 3, "{}", torus_strict["sharp_graph"]);
+    for extra in [&[][..], &strict[..]] {
+        let cube = case_report(dir.path(), "box", &scan("box"), extra);
+        let truth = &cube["sharp_graph"]["truth"];
+        assert_eq!(truth["degree_error"], 0, "{extra:?}: {truth}");
+        assert_eq!(truth["corners_matched"], 8, "{extra:?}: {truth}");
+    }
 }

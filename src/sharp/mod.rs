@@ -289,17 +289,22 @@ pub struct PositionParams {
     /// this share of the normals' turn across it ([`clusters::curvature_share`]):
     /// across a curved face the normal turns steadily with the position (share
     /// ≈ 1), across an edge it jumps between flat faces (≈ 0). 0 = off (the
-    /// paper). 0.5 by default; with `min_sharp_planes` 6, sweep (120 cases,
-    /// seed 1) against neither: total degree error 723 → 534, degree error 0
-    /// in 36 → 39 %, spurious edge length 4.2 → 2.0 %, smooth controls clean
-    /// 6 → 12 of 27, folds 442 → 419, corners matched 675 → 664 of 732;
-    /// (share, min planes) = (0.5, 0) / (0.5, 4) / (0.6, 6): 694 / 668 / 580.
+    /// paper). 0.5 by default. Fresh sweep (200 cases, seed 20261221) against
+    /// 0: total degree error 1090 → 924, degree error 0 in 70 → 68 of 160
+    /// cases with sharp features, spurious edge length 1.9 → 1.4 %, smooth
+    /// controls clean 10 → 14 of 40, corners matched 1141 → 1136 of 1256,
+    /// folded triangles 565 → 595. (Development, seed 1, 120 cases: 0.4 / 0.5 /
+    /// 0.6 with `min_sharp_planes` 6 gave 609 / 534 / 580.)
     pub max_curvature_share: f64,
     /// An edge or corner needs at least this many planes: from fewer, the
     /// normals' spread says nothing about the surface's shape (on tightly
     /// curved faces RELIABLEGRAD leaves 2–5 gradients in reach, which the
     /// singular values call an edge); corners keep their rank (a box corner
-    /// in noise may have 3). 0 = no minimum (the paper); 6 by default.
+    /// in noise may have 3). 0 = no minimum (the paper, and the default):
+    /// with 6, the fresh sweep above gives total degree error 846 (924 without),
+    /// smooth controls 19/40 (14), but corners matched 1101 (1136) — the
+    /// edges beside a corner often have fewer — so it is left to the user
+    /// whose parts are mostly curved.
     pub min_sharp_planes: usize,
     /// Which gradients are used.
     pub gradient_set: GradientSet,
@@ -316,7 +321,7 @@ impl Default for PositionParams {
             smooth_radius: 1.5,
             rank_radius: 2.0,
             max_curvature_share: 0.5,
-            min_sharp_planes: 6,
+            min_sharp_planes: 0,
             gradient_set: GradientSet::Extended,
         }
     }
