@@ -186,7 +186,7 @@ fn a_non_manifold_diagonal_is_split_the_other_way() {
 
 /// A torus (no sharp feature) and a box in the same scan: the edge checks
 /// remove false edges that the singular values find on the torus's tightly
-/// curved tube — the curvature share (default) more than half of them, with
+/// curved tube — `--max-curvature-share 0.5` more than half of them, with
 /// `--min-sharp-planes 6` nearly all — and leave every edge and corner of the
 /// box.
 #[test]
@@ -212,23 +212,19 @@ fn curved_faces_are_not_taken_for_edges() {
         ]
     };
     let edges = |r: &Value| r["sharp_graph"]["edges"].as_u64().unwrap();
-    let off = ["--max-curvature-share", "0"];
-    let torus_off = case_report(dir.path(), "torus", &scan("torus"), &off);
+    let torus_off = case_report(dir.path(), "torus", &scan("torus"), &[]);
     assert_eq!(
         torus_off["parameters"]["position"]["max_curvature_share"],
         0.0
     );
-    let torus = case_report(dir.path(), "torus", &scan("torus"), &[]);
-    assert!(
-        edges(&torus) * 2 < edges(&torus_off),
-        "{} vs {}",
-        edges(&torus),
-        edges(&torus_off)
-    );
-    let strict = ["--min-sharp-planes", "6"];
+    let share = ["--max-curvature-share", "0.5"];
+    let torus = case_report(dir.path(), "torus", &scan("torus"), &share);
+    let (on, off) = (edges(&torus), edges(&torus_off));
+    assert!(on * 2 < off, "{on} vs {off}");
+    let strict = ["--max-curvature-share", "0.5", "--min-sharp-planes", "6"];
     let torus_strict = case_report(dir.path(), "torus", &scan("torus"), &strict);
     assert!(edges(&torus_strict) <= 3, "{}", torus_strict["sharp_graph"]);
-    for extra in [&[][..], &strict[..]] {
+    for extra in [&share[..], &strict[..]] {
         let cube = case_report(dir.path(), "box", &scan("box"), extra);
         let truth = &cube["sharp_graph"]["truth"];
         assert_eq!(truth["degree_error"], 0, "{extra:?}: {truth}");

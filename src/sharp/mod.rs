@@ -289,19 +289,25 @@ pub struct PositionParams {
     /// this share of the normals' turn across it ([`clusters::curvature_share`]):
     /// across a curved face the normal turns steadily with the position (share
     /// ≈ 1), across an edge it jumps between flat faces (≈ 0). 0 = off (the
-    /// paper). 0.5 by default. Fresh sweep (200 cases, seed 20261221) against
-    /// 0: total degree error 1090 → 924, degree error 0 in 70 → 68 of 160
-    /// cases with sharp features, spurious edge length 1.9 → 1.4 %, smooth
-    /// controls clean 10 → 14 of 40, corners matched 1141 → 1136 of 1256,
-    /// folded triangles 565 → 595. (Development, seed 1, 120 cases: 0.4 / 0.5 /
-    /// 0.6 with `min_sharp_planes` 6 gave 609 / 534 / 580.)
+    /// paper, and the default for now). Fresh sweep (200 cases, seed
+    /// 20261221), 0.5 against 0: total degree error 1090 → 924, degree error
+    /// 0 in 70 → 68 of 160 cases with sharp features, spurious edge length
+    /// 1.9 → 1.4 %, smooth controls clean 10 → 14 of 40, corners matched
+    /// 1141 → 1136 of 1256, folded triangles 565 → 595; the tooth 174 → 143
+    /// edges. But the engine loses a fifth of its sharp edges (3437 → 2780,
+    /// degree-1 ends 640 → 699) and gains a non-manifold edge: the rims of
+    /// its small bores, whose walls curve within the neighbourhood, are
+    /// demoted with the curved faces. Off until that is told apart.
+    /// (Development, seed 1, 120 cases: 0.4 / 0.5 / 0.6 with
+    /// `min_sharp_planes` 6 gave total degree error 609 / 534 / 580, 723 off.)
     pub max_curvature_share: f64,
     /// An edge or corner needs at least this many planes: from fewer, the
     /// normals' spread says nothing about the surface's shape (on tightly
     /// curved faces RELIABLEGRAD leaves 2–5 gradients in reach, which the
     /// singular values call an edge); corners keep their rank (a box corner
     /// in noise may have 3). 0 = no minimum (the paper, and the default):
-    /// with 6, the fresh sweep above gives total degree error 846 (924 without),
+    /// with 6 and a curvature share of 0.5, the fresh sweep above gives total
+    /// degree error 846 (924 without),
     /// smooth controls 19/40 (14), but corners matched 1101 (1136) — the
     /// edges beside a corner often have fewer — so it is left to the user
     /// whose parts are mostly curved.
@@ -320,7 +326,7 @@ impl Default for PositionParams {
             plane_offset: PlaneOffset::Crossing,
             smooth_radius: 1.5,
             rank_radius: 2.0,
-            max_curvature_share: 0.5,
+            max_curvature_share: 0.0,
             min_sharp_planes: 0,
             gradient_set: GradientSet::Extended,
         }
