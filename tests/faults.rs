@@ -281,16 +281,10 @@ fn sigint_sigterm_and_sighup_mid_run_leave_nothing_behind() {
             ])
             .args(["-o", s(&area.out.join("m.ply")), "--temp-dir", s(&area.tmp)])
             .args(["--report", s(&area.out.join("r.json")), "--quiet"])
-            .stdin(Stdio::piped())
+            .stdin(synth.stdout.take().unwrap())
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
-        // Half the volume goes in, then the input stalls: the run is mid-way
-        // however fast the machine, and cannot finish before the signal.
-        let mut volume = synth.stdout.take().unwrap();
-        let mut input = child.stdin.take().unwrap();
-        let half = 384 * 384 * 192 * 2;
-        std::io::copy(&mut std::io::Read::take(&mut volume, half), &mut input).unwrap();
         wait_for_file(&area.tmp, &mut child);
         std::thread::sleep(Duration::from_millis(300));
         assert!(
@@ -298,7 +292,6 @@ fn sigint_sigterm_and_sighup_mid_run_leave_nothing_behind() {
             "{name}: the run ended too soon"
         );
         let (got, stderr) = interrupt(child, sig);
-        drop(input);
         let _ = synth.kill();
         let _ = synth.wait();
         assert_eq!(got, code, "{name}: exit code; stderr: {stderr}");
