@@ -262,44 +262,54 @@ fn interrupt(child: Child, sig: libc::c_int) -> (i32, String) {
 
 #[test]
 fn sigint_sigterm_and_sighup_mid_run_leave_nothing_behind() {
-    const DIMS: &str = "384,384,384";
+    // The input reaches the run from a writer thread that stops at three
+    // quarters of the volume until the signal has been sent: the run cannot
+    // finish first however fast the machine is, and the test never blocks on
+    // the pipe (the handler exits without reading further).
+    let area = Area::new();
+    let (_, raw) = big_mapped_volume(&area);
+    let bytes = std::fs::read(&raw).unwrap();
     for (sig, code, name) in [
         (libc::SIGINT, 130, "SIGINT"),
         (libc::SIGTERM, 143, "SIGTERM"),
         (libc::SIGHUP, 129, "SIGHUP"),
     ] {
-        let area = Area::new();
-        let mut synth = crease()
-            .args(["synth", "box", "--dims", DIMS, "--noise", "200", "-o", "-"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
+        let run = Area::new();
         let mut child = crease()
-            .args([
-                "extract", "-", "--dims", DIMS, "--dtype", "u16", "--iso", "15500",
-            ])
-            .args(["-o", s(&area.out.join("m.ply")), "--temp-dir", s(&area.tmp)])
-            .args(["--report", s(&area.out.join("r.json")), "--quiet"])
-            .stdin(synth.stdout.take().unwrap())
+            .args(["extract", "-", "--dims", "256,256,256", "--dtype", "u16"])
+            .args(["--iso", "15500"])
+            .args(["-o", s(&run.out.join("m.ply")), "--temp-dir", s(&run.tmp)])
+            .args(["--report", s(&run.out.join("r.json")), "--quiet"])
+            .stdin(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
-        wait_for_file(&area.tmp, &mut child);
+        let (resume, stalled) = std::sync::mpsc::channel::<()>();
+        let mut stdin = child.stdin.take().unwrap();
+        let input = bytes.clone();
+        let writer = std::thread::spawn(move || {
+            use std::io::Write;
+            let stall_at = input.len() / 4 * 3;
+            if stdin.write_all(&input[..stall_at]).is_ok() {
+                let _ = stalled.recv();
+                let _ = stdin.write_all(&input[stall_at..]);
+            }
+        });
+        wait_for_file(&run.tmp, &mut child);
         std::thread::sleep(Duration::from_millis(300));
         assert!(
             child.try_wait().unwrap().is_none(),
-            "{name}: the run ended too soon"
+            "{name}: the run ended before the signal"
         );
         let (got, stderr) = interrupt(child, sig);
-        let _ = synth.kill();
-        let _ = synth.wait();
+        drop(resume);
+        writer.join().unwrap();
         assert_eq!(got, code, "{name}: exit code; stderr: {stderr}");
         assert!(
             stderr.contains(name) && stderr.contains("temporary files removed"),
             "{stderr}"
         );
-        area.assert_clean(name);
+        run.assert_clean(name);
     }
 }
 
