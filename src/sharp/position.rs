@@ -147,7 +147,8 @@ pub struct Positioner {
     params: PositionParams,
     selector: GradientSelector,
     /// The last cube's planes: unit normal and the plane's point nearest its
-    /// anchor, relative to x0 (for [`Positioner::checked_rank`]).
+    /// anchor, relative to x0 (for [`Positioner::checked_rank`]); filled only
+    /// when [`PositionParams::max_curvature_share`] needs them.
     normals: Vec<PlaneSample>,
     /// Scratch of the cluster tests.
     profile: Vec<ProfileSample>,
@@ -236,7 +237,7 @@ impl Positioner {
             x0,
             offset,
             (weight, rank_weight),
-            &mut self.normals,
+            (self.params.max_curvature_share > 0.0).then_some(&mut self.normals),
         );
         Ok(self.solve(cube, x0, &planes))
     }
@@ -348,7 +349,7 @@ impl Positioner {
             .take_while(|&&s| s * s >= self.params.sv_threshold)
             .count()
             .max(1);
-        let k_svd = self.checked_rank(k_svd, &rank_eig.as_ref().unwrap_or(&eig).vectors);
+        let k_svd = self.checked_rank(k_svd, planes.count, &rank_eig.as_ref().unwrap_or(&eig).vectors);
         let coef = eig.coefficients(&planes.atb, k_svd);
         let limit = 0.5 + self.params.far_dist;
         let smooth_limit = 0.5 + self.params.smooth_far_dist.min(self.params.far_dist);
@@ -393,11 +394,11 @@ impl Positioner {
     /// [`PositionParams::min_sharp_planes`], or normals that turn with the
     /// position across it rather than jump
     /// ([`PositionParams::max_curvature_share`], [`super::clusters`]).
-    fn checked_rank(&mut self, k: usize, axes: &[Vector3<f64>; 3]) -> usize {
+    fn checked_rank(&mut self, k: usize, planes: u16, axes: &[Vector3<f64>; 3]) -> usize {
         if k != 2 {
             return k;
         }
-        if self.normals.len() < self.params.min_sharp_planes {
+        if usize::from(planes) < self.params.min_sharp_planes {
             return 1;
         }
         let limit = self.params.max_curvature_share;
@@ -558,9 +559,11 @@ impl Planes {
         x0: [f64; 3],
         plane_offset: PlaneOffset,
         (proximity, rank_weight): (Option<Proximity>, Option<Proximity>),
-        normals: &mut Vec<PlaneSample>,
+        mut normals: Option<&mut Vec<PlaneSample>>,
     ) -> Self {
-        normals.clear();
+        if let Some(n) = normals.as_mut() {
+            n.clear();
+        }
         let mut p = Planes {
             ata: [[0.0; 3]; 3],
             atb: [0.0; 3],
@@ -593,11 +596,13 @@ impl Planes {
             if let (Some(w), Some(ra)) = (rank_weight, p.rank_ata.as_mut()) {
                 add_outer(ra, n, w.weight(anchor));
             }
-            let off = n[0] * anchor[0] + n[1] * anchor[1] + n[2] * anchor[2] - d;
-            normals.push(PlaneSample {
-                normal: n,
-                foot: [0, 1, 2].map(|k| anchor[k] - off * n[k]),
-            });
+            if let Some(samples) = normals.as_mut() {
+                let off = n[0] * anchor[0] + n[1] * anchor[1] + n[2] * anchor[2] - d;
+                samples.push(PlaneSample {
+                    normal: n,
+                    foot: [0, 1, 2].map(|k| anchor[k] - off * n[k]),
+                });
+            }
             if let (Some(w), Some((wata, watb))) = (proximity, p.weighted.as_mut()) {
                 let w = w.weight(anchor);
                 add_outer(wata, n, w);
