@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{assert_clean_failure, crease, run};
+use common::{assert_clean_failure, crease, run, run_ok};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
@@ -177,7 +177,7 @@ fn smallest_volume_two_samples_per_axis_works() {
     let dir = tempfile::tempdir().unwrap();
     let raw = write(dir.path(), "v.raw", &[0, 0, 0, 0, 0, 0, 0, 200]);
     let mesh = dir.path().join("m.ply");
-    let out = run(&[
+    let out = run_ok(&[
         "extract",
         s(&raw),
         "--dims",
@@ -189,11 +189,6 @@ fn smallest_volume_two_samples_per_axis_works() {
         "-o",
         s(&mesh),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     // One corner above: the surface only touches the grid boundary, so no
     // triangle is written (the corner cube's DMC vertex is, unreferenced).
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -274,7 +269,7 @@ fn nan_and_infinite_samples() {
     for method in ["mergesharp", "dc", "mc"] {
         let raw = write(d, "inf.raw", &f32_bytes(&v));
         let mesh = d.join("inf.ply");
-        let out = run(&[
+        run_ok(&[
             "extract",
             s(&raw),
             "--dims",
@@ -289,11 +284,6 @@ fn nan_and_infinite_samples() {
             method,
             "--quiet",
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
         let mut r = crease::mesh::PlyReader::open(&mesh).unwrap();
         let mut n = 0;
         while let Some(p) = r.next_vertex().unwrap() {
@@ -314,7 +304,7 @@ fn unknown_dtype_threads_zero_and_short_stdin() {
     }
     // --threads 0 means "all cores", as when it is not given.
     let mesh = dir.path().join("m.ply");
-    let out = run(&[
+    run_ok(&[
         "extract",
         s(&raw),
         "--dims",
@@ -329,11 +319,6 @@ fn unknown_dtype_threads_zero_and_short_stdin() {
         "0",
         "--quiet",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     std::fs::remove_file(&mesh).unwrap();
     // Nothing on stdin where a volume was promised.
     let mut child = crease()

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{assert_clean_failure, crease, run, shared_data, wait_measured};
+use common::{assert_clean_failure, crease, run, run_ok, shared_data, wait_measured};
 use std::process::Stdio;
 
 const MB: u64 = 1_000_000;
@@ -78,12 +78,7 @@ fn info_json_has_the_contract_fields() {
         vol.to_str().unwrap(),
     ]);
     assert!(out.status.success());
-    let out = run(&["info", vol.to_str().unwrap(), "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(&["info", vol.to_str().unwrap(), "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for key in [
         "dims",

@@ -15,7 +15,7 @@
 
 mod common;
 
-use common::{assert_clean_failure, crease, run, run_for_report, shared_data};
+use common::{assert_clean_failure, crease, run, run_for_report, run_ok, shared_data};
 use crease::mesh::reader::PlyReader;
 use crease::render::edge_file::EdgeFile;
 use std::io::Write;
@@ -45,12 +45,7 @@ fn read_mesh(p: &Path) -> (Vertices, Vec<[u32; 3]>) {
 
 /// `crease info MESH --json`.
 fn mesh_info(p: &Path) -> serde_json::Value {
-    let out = run(&["info", s(p), "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(&["info", s(p), "--json"]);
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
@@ -58,7 +53,7 @@ fn mesh_info(p: &Path) -> serde_json::Value {
 /// (z = 45) lies beyond the last slice (z = 39).
 fn box_volume(dir: &Path) -> std::path::PathBuf {
     let vol = dir.join("box.nhdr");
-    let out = run(&[
+    run_ok(&[
         "synth",
         "box",
         "--dims",
@@ -70,11 +65,6 @@ fn box_volume(dir: &Path) -> std::path::PathBuf {
         "-o",
         s(&vol),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     vol
 }
 
@@ -271,7 +261,7 @@ fn the_engine_crop_closes_with_sharp_rims_along_the_cut() {
     let dir = tempfile::tempdir().unwrap();
     let (open, closed) = (dir.path().join("open.ply"), dir.path().join("closed.ply"));
     let report = dir.path().join("open.json");
-    let out = run(&[
+    let out = run_ok(&[
         "extract",
         s(&engine),
         "-o",
@@ -279,11 +269,6 @@ fn the_engine_crop_closes_with_sharp_rims_along_the_cut() {
         "--report",
         s(&report),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let n = mesh_info(&open)["boundary_edges"].as_u64().unwrap();
     assert!(n > 1000, "the crop cuts the part: {n} boundary edges");
     let err = String::from_utf8_lossy(&out.stderr);
@@ -292,12 +277,7 @@ fn the_engine_crop_closes_with_sharp_rims_along_the_cut() {
         "{err}"
     );
 
-    let out = run(&["extract", s(&engine), "--close", "-o", s(&closed)]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_ok(&["extract", s(&engine), "--close", "-o", s(&closed)]);
     let info = mesh_info(&closed);
     assert_eq!(info["boundary_edges"], 0, "{info}");
     assert_eq!(info["non_manifold_edges"], 0, "{info}");

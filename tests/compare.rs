@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::run;
+use common::{run, run_ok};
 
 /// `crease compare VOL --iso 15500 --truth TRUTH --json`, which must succeed.
 fn compare_json(vol: &std::path::Path, truth: &std::path::Path) -> serde_json::Value {
@@ -175,7 +175,7 @@ fn reliable_mergesharp_finds_the_corners_of_the_demo_block_best() {
 fn compare_without_iso_uses_iso50() {
     let dir = tempfile::tempdir().unwrap();
     let vol = dir.path().join("b.nhdr");
-    let out = run(&[
+    run_ok(&[
         "synth",
         "box",
         "--dims",
@@ -183,11 +183,6 @@ fn compare_without_iso_uses_iso50() {
         "-o",
         vol.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let out = run(&["compare", vol.to_str().unwrap(), "--json"]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{assert_clean_failure, run, run_for_report, shared_data};
+use common::{assert_clean_failure, run, run_for_report, run_ok, shared_data};
 use crease::mesh::PlyReader;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -121,7 +121,7 @@ fn a_known_offset_gives_the_known_deviation() {
 /// A rotated synth block, meshed; its vertices and triangles.
 fn block_mesh(dir: &Path) -> (PathBuf, Vec<[f64; 3]>, Vec<[u32; 3]>) {
     let (vol, mesh) = (dir.join("block.nhdr"), dir.join("block.ply"));
-    let out = run(&[
+    run_ok(&[
         "synth",
         "block",
         "--dims",
@@ -131,12 +131,7 @@ fn block_mesh(dir: &Path) -> (PathBuf, Vec<[f64; 3]>, Vec<[u32; 3]>) {
         "-o",
         s(&vol),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let out = run(&[
+    run_ok(&[
         "extract",
         s(&vol),
         "--iso",
@@ -145,11 +140,6 @@ fn block_mesh(dir: &Path) -> (PathBuf, Vec<[f64; 3]>, Vec<[u32; 3]>) {
         s(&mesh),
         "--quiet",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let mut ply = PlyReader::open(&mesh).unwrap();
     let mut v = Vec::new();
     while let Some(p) = ply.next_vertex().unwrap() {
@@ -322,18 +312,13 @@ fn fandisk_scan_against_its_cad_mesh() {
     let d = data.join("fandisk_ct");
     let dir = tempfile::tempdir().unwrap();
     let mesh = dir.path().join("fandisk.ply");
-    let out = run(&[
+    run_ok(&[
         "extract",
         s(&d.join("fandisk_ctsim_170x91x157_uint16.nhdr")),
         "-o",
         s(&mesh),
         "--quiet",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let report = dir.path().join("r.json");
     let voxel = 0.0105677625;
     for align in [false, true] {

@@ -19,7 +19,7 @@
 mod common;
 
 use common::dicom_write::{write_img, Img};
-use common::{assert_clean_failure, run};
+use common::{assert_clean_failure, run, run_ok};
 use crease::volume::{open, Dtype, RawLayout, SliceSource};
 use std::path::{Path, PathBuf};
 
@@ -66,7 +66,7 @@ fn a_64_slice_series_meshes_to_the_same_bytes_as_the_nrrd() {
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path();
     let nrrd = root.join("ref.nrrd");
-    let out = run(&[
+    run_ok(&[
         "synth",
         "block",
         "--dims",
@@ -82,11 +82,6 @@ fn a_64_slice_series_meshes_to_the_same_bytes_as_the_nrrd() {
         "-o",
         s(&nrrd),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let slices = read_all(open_ok(&nrrd, None).as_mut());
     // Stored = value + 1024 with intercept −1024: the values come back only if
     // the rescale is applied. Files named by a permutation of the slice index
@@ -107,12 +102,7 @@ fn a_64_slice_series_meshes_to_the_same_bytes_as_the_nrrd() {
     }
     std::fs::write(series.join("README.txt"), "exported by the console").unwrap();
 
-    let info = run(&["info", s(&series), "--json"]);
-    assert!(
-        info.status.success(),
-        "{}",
-        String::from_utf8_lossy(&info.stderr)
-    );
+    let info = run_ok(&["info", s(&series), "--json"]);
     let j: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
     assert_eq!(j["dims"], serde_json::json!([36, 30, 64]));
     let sp: Vec<f64> = serde_json::from_value(j["spacing"].clone()).unwrap();
@@ -401,12 +391,7 @@ fn two_series_in_one_folder_need_series_and_info_lists_them() {
     );
     assert_extract_fails(d, &["--series", "9.9"], &["no series 9.9", "1.2.40.1"]);
 
-    let info = run(&["info", s(d)]);
-    assert!(
-        info.status.success(),
-        "{}",
-        String::from_utf8_lossy(&info.stderr)
-    );
+    let info = run_ok(&["info", s(d)]);
     let text = String::from_utf8_lossy(&info.stdout);
     for needle in ["2 series", "1.2.40.1", "1.2.40.2", "--series"] {
         assert!(text.contains(needle), "info lacks {needle:?}: {text}");
@@ -417,12 +402,7 @@ fn two_series_in_one_folder_need_series_and_info_lists_them() {
     assert_eq!(j["series"][1]["uid"], "1.2.40.2");
     assert_eq!(j["series"][1]["files"], 3);
 
-    let info = run(&["info", s(d), "--series", "1.2.40.2", "--json"]);
-    assert!(
-        info.status.success(),
-        "{}",
-        String::from_utf8_lossy(&info.stderr)
-    );
+    let info = run_ok(&["info", s(d), "--series", "1.2.40.2", "--json"]);
     let j: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
     assert_eq!(j["dims"], serde_json::json!([8, 7, 3]));
     assert_eq!(j["spacing"], serde_json::json!([0.5, 0.5, 2.0]));

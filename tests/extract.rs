@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{crease, run, shared_data, wait_measured};
+use common::{crease, run, run_ok, shared_data, wait_measured};
 use crease::mesh::PlyReader;
 use crease::synth::GroundTruth;
 use std::collections::HashMap;
@@ -223,7 +223,7 @@ fn nan_voxels_count_as_below_the_isovalue() {
     .unwrap();
     let mesh = dir.path().join("v.ply");
     let report = dir.path().join("r.json");
-    let out = run(&[
+    run_ok(&[
         "extract",
         raw.to_str().unwrap(),
         "--dims",
@@ -238,11 +238,6 @@ fn nan_voxels_count_as_below_the_isovalue() {
         report.to_str().unwrap(),
         "--quiet",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!(r["nan_voxels"], 1);
@@ -386,7 +381,7 @@ fn the_authors_cube_gradients_give_its_8_corners() {
     let dir = tempfile::tempdir().unwrap();
     let d = data.join("ijk-sharpiso");
     let mesh = dir.path().join("cube.ply");
-    let out = run(&[
+    run_ok(&[
         "extract",
         d.join("cube3D.A10x.nrrd").to_str().unwrap(),
         "--iso",
@@ -397,11 +392,6 @@ fn the_authors_cube_gradients_give_its_8_corners() {
         mesh.to_str().unwrap(),
         "--quiet",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let m = read_mesh(&mesh);
     assert_eq!(m.verts.iter().filter(|v| v.1 == 2).count(), 8);
 }
@@ -542,7 +532,7 @@ fn reused_gradients_give_the_same_mesh_bytes() {
         ],
     );
     let grad = dir.path().join("g-grad.nhdr");
-    let out = run(&[
+    run_ok(&[
         "gradients",
         &vol,
         "-o",
@@ -550,11 +540,6 @@ fn reused_gradients_give_the_same_mesh_bytes() {
         "--compress",
         "--quiet",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let a = dir.path().join("a.ply");
     let b = dir.path().join("b.ply");
     assert!(extract(&vol, truth.isovalue, &a, &[]).status.success());
@@ -575,7 +560,7 @@ fn iso_auto_uses_iso50_on_files_and_is_refused_on_stdin() {
     let (vol, _) = synth(dir.path(), "a", &["box", "--dims", "24,24,24"]);
     let mesh = dir.path().join("a.ply");
     let report = dir.path().join("a.json");
-    let out = run(&[
+    run_ok(&[
         "extract",
         &vol,
         "--iso",
@@ -586,11 +571,6 @@ fn iso_auto_uses_iso50_on_files_and_is_refused_on_stdin() {
         report.to_str().unwrap(),
         "--quiet",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     let iso = r["isovalue"].as_f64().unwrap();
@@ -640,7 +620,7 @@ fn no_iso_on_a_file_is_iso50_and_gives_the_same_mesh_as_iso_auto() {
     let auto = dir.path().join("auto.ply");
     let default = dir.path().join("default.ply");
     let report = dir.path().join("default.json");
-    let out = run(&[
+    run_ok(&[
         "extract",
         &vol,
         "--iso",
@@ -648,11 +628,6 @@ fn no_iso_on_a_file_is_iso50_and_gives_the_same_mesh_as_iso_auto() {
         "-o",
         auto.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let out = run(&[
         "extract",
         &vol,

@@ -15,7 +15,7 @@
 mod common;
 
 use common::dicom_write::{write_img, Img};
-use common::{assert_clean_failure, crease, run};
+use common::{assert_clean_failure, crease, run, run_ok};
 use crease::volume::{open, RawLayout};
 use std::io::{Cursor, Write};
 use std::path::{Path, PathBuf};
@@ -34,7 +34,7 @@ fn s(p: &Path) -> &str {
 fn volume(dir: &Path) -> (PathBuf, Vec<Vec<f32>>) {
     let nrrd = dir.join("ref.nrrd");
     let dims = format!("32,28,{N}");
-    let out = run(&[
+    run_ok(&[
         "synth",
         "block",
         "--dims",
@@ -46,11 +46,6 @@ fn volume(dir: &Path) -> (PathBuf, Vec<Vec<f32>>) {
         "-o",
         s(&nrrd),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let mut src = open(s(&nrrd), &RawLayout::default()).unwrap();
     let n = src.info().grid.slice_len();
     let slices = (0..N)

@@ -15,7 +15,7 @@
 
 mod common;
 
-use common::{assert_clean_failure, run};
+use common::{assert_clean_failure, run, run_ok};
 use crease::volume::{open, RawLayout, SliceSource};
 use std::fs::File;
 use std::io::Write;
@@ -131,7 +131,7 @@ fn write_inputs() -> Inputs {
     let root = dir.path().to_path_buf();
     let nrrd = root.join("ref.nrrd");
     let dims = format!("{N},{N},{N}");
-    let out = run(&[
+    run_ok(&[
         "synth",
         "block",
         "--dims",
@@ -147,11 +147,6 @@ fn write_inputs() -> Inputs {
         "-o",
         s(&nrrd),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let slices = read_all(open_path(&nrrd, &RawLayout::default()).as_mut());
     let mut cases = vec![("nrrd", s(&nrrd).to_string(), vec![])];
 
@@ -625,12 +620,7 @@ fn info_prints_dims_dtype_spacing_and_its_source() {
         assert!(text.contains(want), "info lacks {want:?}:\n{text}");
     }
     let vgi = inputs.root.join("part.vgi");
-    let out = run(&["info", s(&vgi), "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(&["info", s(&vgi), "--json"]);
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(j["dims"], serde_json::json!([40, 40, 40]));
     assert_eq!(j["dtype"], "u16");

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{assert_clean_failure, run};
+use common::{assert_clean_failure, run, run_ok};
 use crease::mesh::create_writer;
 use crease::render::{render, EdgeSource, RenderOptions, View};
 use std::path::{Path, PathBuf};
@@ -335,7 +335,7 @@ fn block() -> Block {
     let p = |n: &str| dir.path().join(n);
     let (vol, mesh, edges) = (p("block.nhdr"), p("block.ply"), p("block-edges.ply"));
     let s = |p: &Path| p.to_str().unwrap().to_string();
-    let out = run(&[
+    run_ok(&[
         "synth",
         "block",
         "--dims",
@@ -345,12 +345,7 @@ fn block() -> Block {
         "-o",
         &s(&vol),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let out = run(&[
+    run_ok(&[
         "extract",
         &s(&vol),
         "--iso",
@@ -361,11 +356,6 @@ fn block() -> Block {
         &s(&edges),
         "--quiet",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     Block { dir, mesh, edges }
 }
 
@@ -377,7 +367,7 @@ fn s(p: &Path) -> &str {
 fn render_draws_the_block_with_red_edges_and_without_them_none() {
     let b = block();
     let with = b.dir.path().join("with.png");
-    let out = run(&[
+    let out = run_ok(&[
         "render",
         s(&b.mesh),
         "--edges",
@@ -387,11 +377,6 @@ fn render_draws_the_block_with_red_edges_and_without_them_none() {
         "--size",
         "320,240",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         stderr.contains("sharp edges") && stderr.contains("with.png"),
@@ -576,7 +561,7 @@ fn extract_preview_draws_the_written_mesh_and_its_edges() {
         &p("v.nhdr"),
     ]);
     assert!(out.status.success());
-    let out = run(&[
+    run_ok(&[
         "extract",
         &p("v.nhdr"),
         "--iso",
@@ -589,11 +574,6 @@ fn extract_preview_draws_the_written_mesh_and_its_edges() {
         &p("preview.png"),
         "--quiet",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let pic = Picture::read(&dir.path().join("preview.png"));
     assert_eq!((pic.width, pic.height), (1024, 768));
     assert!(
@@ -633,12 +613,7 @@ fn extract_preview_draws_the_written_mesh_and_its_edges() {
 #[test]
 fn the_demo_writes_its_preview() {
     let dir = tempfile::tempdir().unwrap();
-    let out = run(&["demo", "--out", s(dir.path()), "--quiet"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_ok(&["demo", "--out", s(dir.path()), "--quiet"]);
     let pic = Picture::read(&dir.path().join("preview.png"));
     assert_eq!((pic.width, pic.height), (1024, 768));
     assert!(pic.red() > 1000, "{}", pic.red());

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{assert_clean_failure, run};
+use common::{assert_clean_failure, run, run_ok};
 use crease::mesh::sharp_edges::{
     find_sharp_edges_in_ply, write_edges, DegreeCounts, SharpEdgeFinder, SharpEdgeParams,
     SharpGraph,
@@ -243,12 +243,7 @@ fn unit_cube_of_12_triangles_has_12_sharp_edges_and_8_corners() {
     assert_eq!(g.mesh.edges, 18, "12 cube edges and 6 face diagonals");
     assert_eq!(g.mesh.boundary_edges + g.mesh.non_manifold_edges, 0);
     // The binary agrees and prints the graph as JSON.
-    let out = run(&["edges", path.to_str().unwrap(), "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(&["edges", path.to_str().unwrap(), "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["edges"], 12);
     assert_eq!(v["selective"], true);
@@ -590,14 +585,9 @@ fn extract_edges_with_truth_on_a_synth_box_has_degree_error_0() {
         p("box-edges.vtk"),
         p("report.json"),
     );
-    let out = run(&[
+    run_ok(&[
         "synth", "box", "--dims", "48,48,48", "--blur", "0.8", "--truth", &truth, "-o", &vol,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let out = run(&[
         "extract", &vol, "--iso", "15500", "-o", &mesh, "--edges", &edges, "--truth", &truth,
         "--report", &report,
@@ -628,12 +618,7 @@ fn extract_edges_with_truth_on_a_synth_box_has_degree_error_0() {
     assert_eq!(Some(pos.len() as u64), s["vertices"].as_u64());
 
     // `crease edges` on the written mesh finds the same graph as the tee did.
-    let out = run(&["edges", &mesh, "--truth", &truth, "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(&["edges", &mesh, "--truth", &truth, "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["degree"], s["degree"]);
     assert_eq!(v["edges"], s["edges"]);

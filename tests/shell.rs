@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::run;
+use common::{run, run_ok};
 
 const SUBCOMMANDS: [&str; 15] = [
     "synth",
@@ -71,12 +71,7 @@ fn man_page_on_stdout_lists_every_subcommand() {
 fn man_out_writes_one_page_per_subcommand_with_its_options() {
     let dir = tempfile::tempdir().unwrap();
     let out_dir = dir.path().join("man1");
-    let out = run(&["man", "--out", out_dir.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_ok(&["man", "--out", out_dir.to_str().unwrap()]);
     let mut names: Vec<String> = std::fs::read_dir(&out_dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
