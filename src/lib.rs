@@ -80,9 +80,7 @@
 //! on stage internals (volume statistics, padding, the renderer, the truth
 //! scores); making all of those stable API for the binary's sake would freeze
 //! the internals, while a crate-internal CLI reaches them as `pub(crate)`
-//! items. `cli` keeps the `crease::` paths it had as a separate crate
-//! (`extern crate self as crease` below), so moving it in changed no line
-//! of it. `crease extract` itself runs through [`Extractor`], as a library
+//! items. `crease extract` itself runs through [`Extractor`], as a library
 //! user would.
 //!
 //! # Layers
@@ -114,10 +112,6 @@
 //! [`grid`]'s types are re-exported at their old paths (`volume::Grid`,
 //! `volume::SliceWindow`, `reach::BitPlane`, ...) for code written before
 //! they moved.
-
-// `src/cli/` was the binary's; inside the library its `crease::` paths name
-// this crate.
-extern crate self as crease;
 
 #[doc(hidden)] // reached through the re-exports below; `api::file_sink` for the CLI
 pub mod api;

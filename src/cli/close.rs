@@ -1,11 +1,11 @@
 //! `extract --close` on the command line: pad the input with background
-//! ([`crease::volume::pad`]), or, without the flag, count where the surface
+//! ([`crate::volume::pad`]), or, without the flag, count where the surface
 //! leaves the volume and say that `--close` closes it.
 
 use super::InputArgs;
-use crease::volume::pad::{close_background, BoundaryProbe, PadSource};
-use crease::volume::SliceSource;
-use crease::{Error, Result};
+use crate::volume::pad::{close_background, BoundaryProbe, PadSource};
+use crate::volume::SliceSource;
+use crate::{Error, Result};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
@@ -41,7 +41,7 @@ pub fn wrap(
             ))
         }
         Some(None) => {
-            let stats = crease::volume::stats::scan(input.open()?.as_mut())?.summary();
+            let stats = crate::volume::stats::scan(input.open()?.as_mut())?.summary();
             close_background(iso, &stats)
         }
     };

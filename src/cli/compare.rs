@@ -5,17 +5,17 @@
 //! flags).
 
 use super::{InputArgs, ProgressArgs};
-use clap::Args;
-use crease::grad::{GradParams, GradientMode};
-use crease::mesh::sharp_edges::{
+use crate::grad::{GradParams, GradientMode};
+use crate::mesh::sharp_edges::{
     DegreeCounts, SharpEdgeFinder, SharpEdgeParams, TeeSink, VoxelFrame, DEFAULT_MEMORY_BUDGET,
 };
-use crease::pipeline::{extract, ExtractParams, Method};
-use crease::progress::ProgressMode;
-use crease::score::{compare_graph, SurfaceScorer, Truth, TruthComparison};
-use crease::sharp::select::SelectParams;
-use crease::sharp::PositionParams;
-use crease::{Error, Result};
+use crate::pipeline::{extract, ExtractParams, Method};
+use crate::progress::ProgressMode;
+use crate::score::{compare_graph, SurfaceScorer, Truth, TruthComparison};
+use crate::sharp::select::SelectParams;
+use crate::sharp::PositionParams;
+use crate::{Error, Result};
+use clap::Args;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;

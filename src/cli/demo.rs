@@ -6,8 +6,8 @@
 //! The extract line also draws `preview.png` (`--preview`).
 
 use super::{Cli, ProgressArgs};
+use crate::{Error, Result};
 use clap::{Args, Parser};
-use crease::{Error, Result};
 use std::path::PathBuf;
 
 /// Options of `crease demo`.
@@ -54,7 +54,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
     synth.extend(["--truth".into(), truth.clone(), "-o".into(), vol.clone()]);
     let truth_iso = {
         // The block's surface is the midpoint level of its density range.
-        let [bg, mat] = crease::synth::SynthSpec::default_range(crease::volume::Dtype::U16);
+        let [bg, mat] = crate::synth::SynthSpec::default_range(crate::volume::Dtype::U16);
         0.5 * (bg + mat)
     };
     let mut extract: Vec<String> = vec![

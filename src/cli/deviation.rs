@@ -1,15 +1,15 @@
 //! `crease deviation`: nominal/actual comparison of a scanned mesh with its CAD
-//! model (see `crease::mesh::deviation`). The scan is streamed vertex by vertex
+//! model (see `crate::mesh::deviation`). The scan is streamed vertex by vertex
 //! (twice with `--align`: a sample for the fit, then every vertex); the
 //! nominal is read whole.
 
+use crate::mesh::deviation::{align, AlignParams, Alignment, DeviationStats, Nominal, Rigid};
+use crate::mesh::sharp_edges::MeshData;
+use crate::mesh::PlyReader;
+use crate::output::{check_destination, AtomicFile};
+use crate::render::{check_png_path, legend, render_tinted, RenderOptions, View};
+use crate::{Error, Result};
 use clap::Args;
-use crease::mesh::deviation::{align, AlignParams, Alignment, DeviationStats, Nominal, Rigid};
-use crease::mesh::sharp_edges::MeshData;
-use crease::mesh::PlyReader;
-use crease::output::{check_destination, AtomicFile};
-use crease::render::{check_png_path, legend, render_tinted, RenderOptions, View};
-use crease::{Error, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 

@@ -4,14 +4,14 @@
 //! ground truth (`crease synth` .json, or a mesh with `--voxel`).
 
 use super::SharpEdgeArgs;
-use clap::Args;
-use crease::mesh::sharp_edges::{
+use crate::mesh::sharp_edges::{
     check_edges_path, find_sharp_edges_in_ply_with, write_edges, SharpEdgeParams, SharpGraph,
     VoxelFrame,
 };
-use crease::mesh::PlyReader;
-use crease::score::{compare_graph, SurfaceScorer, TruthComparison};
-use crease::{Error, Result};
+use crate::mesh::PlyReader;
+use crate::score::{compare_graph, SurfaceScorer, TruthComparison};
+use crate::{Error, Result};
+use clap::Args;
 use std::path::PathBuf;
 
 /// Options of `crease edges`.
@@ -69,7 +69,7 @@ pub fn run(args: EdgesArgs) -> Result<()> {
     }
     let params = SharpEdgeParams {
         memory_budget: args.memory_mib.saturating_mul(1 << 20),
-        threads: crease::pipeline::default_threads(),
+        threads: crate::pipeline::default_threads(),
         cut_triangles: args.cut_triangles,
         ..args.sharp.params(reader.has_sharp(), args.temp_dir.clone())
     };
@@ -79,9 +79,7 @@ pub fn run(args: EdgesArgs) -> Result<()> {
     let graph = find_sharp_edges_in_ply_with(
         &mut reader,
         &params,
-        scorer
-            .as_mut()
-            .map(|s| s as &mut dyn crease::mesh::MeshSink),
+        scorer.as_mut().map(|s| s as &mut dyn crate::mesh::MeshSink),
     )?;
     if let Some(out) = &args.output {
         write_edges(out, &graph)?;

@@ -1,16 +1,16 @@
 //! `crease extract`: the main job, volume in, mesh with sharp features out.
 
 use super::{GradArgs, InputArgs, ProgressArgs, SharpEdgeArgs};
-use clap::{Args, ValueEnum};
-use crease::mesh::sharp_edges::{
+use crate::mesh::sharp_edges::{
     check_edges_path, write_edges, SharpEdgeParams, SharpGraph, TeeSink, VoxelFrame,
     DEFAULT_MEMORY_BUDGET,
 };
-use crease::mesh::{MeshSink, RepairParams};
-use crease::output::AtomicFile;
-use crease::score::{compare_graph, SurfaceScorer, TruthComparison};
-use crease::sharp::{PlaneOffset, PositionParams};
-use crease::{Error, ExtractReport, Extractor, Input, Method, Result};
+use crate::mesh::{MeshSink, RepairParams};
+use crate::output::AtomicFile;
+use crate::score::{compare_graph, SurfaceScorer, TruthComparison};
+use crate::sharp::{PlaneOffset, PositionParams};
+use crate::{Error, ExtractReport, Extractor, Input, Method, Result};
+use clap::{Args, ValueEnum};
 use serde_json::json;
 use std::io::Write;
 use std::path::PathBuf;
@@ -182,7 +182,7 @@ pub struct ExtractArgs {
 pub fn run(args: ExtractArgs) -> Result<()> {
     super::follow::check(&args.follow, args.iso.as_deref(), args.close)?;
     for path in [&args.report, &args.edges].into_iter().flatten() {
-        crease::output::check_destination(path)?;
+        crate::output::check_destination(path)?;
     }
     let (extractor, iso) = build_extractor(&args)?;
     let edge_params = edge_params(&args)?;
@@ -206,7 +206,7 @@ pub fn run(args: ExtractArgs) -> Result<()> {
         Some(p) => extractor.sharp_edges(p),
         None => extractor,
     };
-    let mut sink = crease::api::file_sink(&args.output, &input.name(), args.temp_dir.clone())?;
+    let mut sink = crate::api::file_sink(&args.output, &input.name(), args.temp_dir.clone())?;
     // The surface score sees every vertex and triangle as they are written.
     let mut scorer = truth
         .as_ref()
@@ -420,7 +420,7 @@ fn print_summary(args: &ExtractArgs, r: &ExtractReport) {
         m.triangles,
         args.output.display(),
         r.timings_s.total,
-        crease::sysinfo::peak_rss_bytes() / 1_000_000
+        crate::sysinfo::peak_rss_bytes() / 1_000_000
     );
 }
 

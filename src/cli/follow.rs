@@ -1,11 +1,11 @@
 //! `extract --follow` on the command line: read a reconstruction while it is
-//! written ([`crease::volume::follow`]).
+//! written ([`crate::volume::follow`]).
 
 use super::InputArgs;
+use crate::volume::follow::{open_follow, FollowParams};
+use crate::volume::SliceSource;
+use crate::{Error, Result};
 use clap::Args;
-use crease::volume::follow::{open_follow, FollowParams};
-use crease::volume::SliceSource;
-use crease::{Error, Result};
 use std::time::Duration;
 
 /// The `--follow` options of `extract`.

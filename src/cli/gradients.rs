@@ -2,11 +2,11 @@
 //! 3-vectors (architecture §3), zeros where a gradient was rejected.
 
 use super::{GradArgs, InputArgs, ProgressArgs};
+use crate::output::AtomicFile;
+use crate::pipeline::compute_gradients;
+use crate::volume::{Compression, Dtype, Endian, VolumeWriter, WriteSpec};
+use crate::{Error, Result};
 use clap::Args;
-use crease::output::AtomicFile;
-use crease::pipeline::compute_gradients;
-use crease::volume::{Compression, Dtype, Endian, VolumeWriter, WriteSpec};
-use crease::{Error, Result};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -61,7 +61,7 @@ pub fn run(args: GradientsArgs) -> Result<()> {
         "parameters": params,
         "gradients": stats,
         "timings_s": timings,
-        "peak_rss_bytes": crease::sysinfo::peak_rss_bytes(),
+        "peak_rss_bytes": crate::sysinfo::peak_rss_bytes(),
     });
     if !args.progress.quiet {
         let voxels = info.grid.len() as f64;

@@ -2,11 +2,11 @@
 //! files (by extension) go to `mesh_info`.
 
 use super::InputArgs;
+use crate::volume::dicom;
+use crate::volume::stats::StatsSummary;
+use crate::volume::VolumeInfo;
+use crate::Result;
 use clap::Args;
-use crease::volume::dicom;
-use crease::volume::stats::StatsSummary;
-use crease::volume::VolumeInfo;
-use crease::Result;
 use serde_json::json;
 
 /// Options of `crease info`.
@@ -27,7 +27,7 @@ pub struct InfoArgs {
 /// Streams the volume once and prints what it found.
 pub fn run(args: InfoArgs) -> Result<()> {
     let path = std::path::Path::new(&args.input.input);
-    if crease::mesh::info::is_mesh_path(path) {
+    if crate::mesh::info::is_mesh_path(path) {
         return super::mesh_info::run(path, args.json);
     }
     if list_dicom_series(&args)? {
@@ -35,7 +35,7 @@ pub fn run(args: InfoArgs) -> Result<()> {
     }
     let mut src = args.input.open()?;
     let info = src.info().clone();
-    let stats = crease::volume::stats::scan(src.as_mut())?;
+    let stats = crate::volume::stats::scan(src.as_mut())?;
     let summary = stats.summary();
     if args.json {
         println!("{}", to_json(&info, &summary));

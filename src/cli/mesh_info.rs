@@ -1,9 +1,9 @@
 //! `crease info MESH`: counts, bounding box, sharp classes, and whether the mesh
-//! is closed and manifold (see [`crease::mesh::info`]). `info` dispatches here
+//! is closed and manifold (see [`crate::mesh::info`]). `info` dispatches here
 //! when the input's extension is a mesh format.
 
-use crease::mesh::info::{inspect_mesh_file, InspectParams, MeshSummary};
-use crease::{Error, Result};
+use crate::mesh::info::{inspect_mesh_file, InspectParams, MeshSummary};
+use crate::{Error, Result};
 use serde::Serialize;
 use std::path::Path;
 

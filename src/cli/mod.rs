@@ -16,11 +16,11 @@ mod shell;
 mod steps;
 mod synth;
 
+use crate::mesh::sharp_edges::{SharpEdgeParams, VoxelFrame, DEFAULT_SHARP_ANGLE_DEG};
+use crate::score::Truth;
+use crate::volume::{Dtype, Endian, RawLayout};
+use crate::{Error, Result};
 use clap::{Args, Parser, Subcommand};
-use crease::mesh::sharp_edges::{SharpEdgeParams, VoxelFrame, DEFAULT_SHARP_ANGLE_DEG};
-use crease::score::Truth;
-use crease::volume::{Dtype, Endian, RawLayout};
-use crease::{Error, Result};
 use std::path::PathBuf;
 
 /// Isosurfaces with sharp edges and corners from CT scans.
@@ -133,8 +133,8 @@ impl InputArgs {
     }
 
     /// Opens the input as a stream of z-slices.
-    pub fn open(&self) -> Result<Box<dyn crease::volume::SliceSource>> {
-        crease::volume::open(&self.input, &self.layout())
+    pub fn open(&self) -> Result<Box<dyn crate::volume::SliceSource>> {
+        crate::volume::open(&self.input, &self.layout())
     }
 }
 
@@ -282,8 +282,8 @@ pub enum GradientArg {
 
 impl GradArgs {
     /// The parameters as the library takes them, validated.
-    pub fn params(&self) -> Result<crease::grad::GradParams> {
-        let p = crease::grad::GradParams {
+    pub fn params(&self) -> Result<crate::grad::GradParams> {
+        let p = crate::grad::GradParams {
             mag_threshold: self.mag_threshold,
             agree_angle_deg: self.agree_angle,
             min_agree: self.min_agree,
@@ -291,8 +291,8 @@ impl GradArgs {
             predict_dist: self.predict_dist,
             subgrid: self.grad_subgrid,
             mode: match self.gradient {
-                GradientArg::Reliable => crease::grad::GradientMode::Reliable,
-                GradientArg::Central => crease::grad::GradientMode::Central,
+                GradientArg::Reliable => crate::grad::GradientMode::Reliable,
+                GradientArg::Central => crate::grad::GradientMode::Central,
             },
             world_window: self.scalar_window == ScalarWindowArg::World,
         };
@@ -375,12 +375,12 @@ impl ProgressArgs {
     pub fn threads(&self) -> usize {
         self.threads
             .filter(|&t| t > 0)
-            .unwrap_or_else(crease::pipeline::default_threads)
+            .unwrap_or_else(crate::pipeline::default_threads)
     }
 
     /// The progress mode to use.
-    pub fn mode(&self) -> crease::progress::ProgressMode {
-        use crease::progress::ProgressMode;
+    pub fn mode(&self) -> crate::progress::ProgressMode {
+        use crate::progress::ProgressMode;
         if self.quiet {
             return ProgressMode::Quiet;
         }

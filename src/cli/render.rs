@@ -1,12 +1,12 @@
 //! `crease render`: a PNG of a PLY mesh and its sharp edges (headless software
-//! renderer, see `crease::render`), and the `--preview` of `crease extract`.
+//! renderer, see `crate::render`), and the `--preview` of `crease extract`.
 
-use clap::Args;
-use crease::mesh::sharp_edges::SharpGraph;
-use crease::render::{
+use crate::mesh::sharp_edges::SharpGraph;
+use crate::render::{
     check_png_path, render_to_png, EdgeSource, RenderOptions, RenderStats, View, DEFAULT_EDGE_WIDTH,
 };
-use crease::{Error, Result};
+use crate::{Error, Result};
+use clap::Args;
 use std::path::{Path, PathBuf};
 
 /// Options of `crease render`.

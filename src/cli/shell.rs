@@ -3,9 +3,9 @@
 //! from the same clap definitions as `--help`, so they never drift from it.
 
 use super::Cli;
+use crate::output::AtomicFile;
+use crate::{Error, Result};
 use clap::{Args, CommandFactory};
-use crease::output::AtomicFile;
-use crease::{Error, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 

@@ -1,7 +1,7 @@
 //! `crease plan`, `slab`, `select` and `stitch`: `extract` as restartable
 //! steps for batch engines (a Slurm job array, a Kubernetes indexed Job).
 //! Parsing and wiring only; the steps are the library's
-//! ([`crease::api::steps`]).
+//! ([`crate::api::steps`]).
 //!
 //! `plan` takes every option of `extract` and keeps its command line in the
 //! plan file (with the directory it ran in, for relative paths); the other
@@ -9,9 +9,9 @@
 
 use super::extract::{build_extractor, ExtractArgs};
 use super::ProgressArgs;
+use crate::api::steps::{remove_parts, Plan};
+use crate::{Error, Extractor, Input, Result};
 use clap::{Args, Parser};
-use crease::api::steps::{remove_parts, Plan};
-use crease::{Error, Extractor, Input, Result};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
@@ -137,7 +137,7 @@ fn replay(step: &StepArgs) -> Result<(Plan, ExtractArgs, Extractor)> {
     let plan = Plan::read(&step.workdir)?;
     let bad = || {
         Error::input(
-            step.workdir.join(crease::api::steps::PLAN_FILE),
+            step.workdir.join(crate::api::steps::PLAN_FILE),
             "the plan holds no `crease plan` command line (made through the library?)",
         )
     };
@@ -200,7 +200,7 @@ pub fn stitch(args: StitchArgs) -> Result<()> {
     let (plan, a, extractor) = replay(&args.step)?;
     let out = args.output.clone().unwrap_or(a.output);
     for path in [Some(&out), args.report.as_ref()].into_iter().flatten() {
-        crease::output::check_destination(path)?;
+        crate::output::check_destination(path)?;
     }
     let report = extractor.stitch(&args.step.workdir, &out)?;
     if let Some(path) = &args.report {

@@ -6,11 +6,11 @@
 //! whatever the volume's size.
 
 use super::{parse_dims, parse_dtype, parse_endian, parse_spacing, parse_vec3, usage};
+use crate::output::AtomicFile;
+use crate::synth::{ground_truth, Shape, SynthSpec, SynthVolume};
+use crate::volume::{Compression, Dtype, Endian, VolumeWriter, WriteSpec};
+use crate::{Error, Result};
 use clap::Args;
-use crease::output::AtomicFile;
-use crease::synth::{ground_truth, Shape, SynthSpec, SynthVolume};
-use crease::volume::{Compression, Dtype, Endian, VolumeWriter, WriteSpec};
-use crease::{Error, Result};
 use std::io::Write;
 use std::time::Instant;
 
@@ -224,7 +224,7 @@ fn slice_buffer(len: usize) -> Result<Vec<f32>> {
 fn summary(
     args: &SynthArgs,
     spec: &SynthSpec,
-    truth: &crease::synth::GroundTruth,
+    truth: &crate::synth::GroundTruth,
     secs: f64,
 ) -> String {
     let [nx, ny, nz] = spec.dims;
