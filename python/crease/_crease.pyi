@@ -75,8 +75,10 @@ def volume_dims(path: str) -> Tuple[int, int, int]:
 
 def slab_step(
     path: str, workdir: str, k: int, gradient: str, method: str, paper: bool, threads: int,
+    progress: Optional[Callable[[str, int, int], Any]] = ...,
 ) -> str:
-    """Pass 1 of slab part ``k``; its counts as JSON text."""
+    """Pass 1 of slab part ``k``; its counts as JSON text. ``progress(stage,
+    done, total)`` after each slice read; an exception from it stops the step."""
 
 def select_step(
     workdir: str, gradient: str, method: str, paper: bool, threads: int,
@@ -85,5 +87,11 @@ def select_step(
 
 def stitch_step(
     workdir: str, out: str, gradient: str, method: str, paper: bool, threads: int, keep: bool,
+    progress: Optional[Callable[[str, int, int], Any]] = ...,
 ) -> str:
-    """Write the mesh file of the parts; the mesh counts as JSON text."""
+    """Write the mesh file of the parts; the mesh counts as JSON text.
+    ``progress(stage, done, total)`` as the mesh is written; an exception
+    from it stops the step and nothing is written."""
+
+def remove_parts(workdir: str) -> None:
+    """Remove the parts, the selection and killed steps' temporary files."""

@@ -547,10 +547,11 @@ fn volume_dims(py: Python<'_>, path: String) -> PyResult<(usize, usize, usize)> 
     .map_err(to_py)
 }
 
-/// `slab_step(path, workdir, k, gradient, method, paper, threads)`: pass 1
-/// of slab part k; its counts as JSON text.
+/// `slab_step(path, workdir, k, gradient, method, paper, threads, progress)`:
+/// pass 1 of slab part k; its counts as JSON text. `progress(stage, done,
+/// total)` is called after each slice read (an exception stops the step).
 #[pyfunction]
-#[pyo3(signature = (path, workdir, k, gradient, method, paper, threads))]
+#[pyo3(signature = (path, workdir, k, gradient, method, paper, threads, progress=None))]
 #[allow(clippy::too_many_arguments)]
 fn slab_step(
     py: Python<'_>,
@@ -561,13 +562,13 @@ fn slab_step(
     method: String,
     paper: bool,
     threads: usize,
+    progress: Option<Py<PyAny>>,
 ) -> PyResult<String> {
     let x = step_options(None, gradient, method, paper, threads).extractor()?;
-    py.detach(|| {
+    run_detached(py, x, progress, |x| {
         let c = x.slab(Input::path(&path), &workdir, k)?;
         serde_json::to_string(&c).map_err(|e| Error::Other(e.to_string()))
     })
-    .map_err(to_py)
 }
 
 /// `select_step(workdir, gradient, method, paper, threads)`: the global
@@ -587,10 +588,12 @@ fn select_step(
         .map_err(to_py)
 }
 
-/// `stitch_step(workdir, out, gradient, method, paper, threads, keep)`: the
-/// mesh file; the report's mesh counts as JSON text.
+/// `stitch_step(workdir, out, gradient, method, paper, threads, keep,
+/// progress)`: the mesh file; the report's mesh counts as JSON text.
+/// `progress(stage, done, total)` is called as vertices and triangles are
+/// written (an exception stops the step, and nothing is written).
 #[pyfunction]
-#[pyo3(signature = (workdir, out, gradient, method, paper, threads, keep))]
+#[pyo3(signature = (workdir, out, gradient, method, paper, threads, keep, progress=None))]
 #[allow(clippy::too_many_arguments)]
 fn stitch_step(
     py: Python<'_>,
@@ -601,9 +604,10 @@ fn stitch_step(
     paper: bool,
     threads: usize,
     keep: bool,
+    progress: Option<Py<PyAny>>,
 ) -> PyResult<String> {
     let x = step_options(None, gradient, method, paper, threads).extractor()?;
-    py.detach(|| {
+    run_detached(py, x, progress, |x| {
         let r = x.stitch(&workdir, &out)?;
         if !keep {
             crease::api::steps::remove_parts(std::path::Path::new(&workdir))?;
@@ -612,7 +616,14 @@ fn stitch_step(
             serde_json::json!({"mesh": r.mesh, "gradients": r.gradients, "selection": r.selection});
         Ok(v.to_string())
     })
-    .map_err(to_py)
+}
+
+/// `remove_parts(workdir)`: removes the parts, the selection and the
+/// temporary files of killed steps (the plan stays).
+#[pyfunction]
+fn remove_parts(py: Python<'_>, workdir: String) -> PyResult<()> {
+    py.detach(|| crease::api::steps::remove_parts(std::path::Path::new(&workdir)))
+        .map_err(to_py)
 }
 
 /// The native module.
@@ -627,6 +638,7 @@ fn _crease(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(slab_step, m)?)?;
     m.add_function(wrap_pyfunction!(select_step, m)?)?;
     m.add_function(wrap_pyfunction!(stitch_step, m)?)?;
+    m.add_function(wrap_pyfunction!(remove_parts, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -4,7 +4,7 @@
 //! writes the bytes [`Extractor::to_file`] writes. See [`steps`] for what
 //! each step reads and writes.
 
-use super::{file_sink, Extractor, Input};
+use super::{file_sink, Extractor, Input, Stage, Tracked, WatchedSink};
 use crate::error::{Error, Result};
 use crate::pipeline::steps::{self, PartCounts, Plan, SelectSummary};
 use crate::pipeline::ExtractReport;
@@ -30,7 +30,8 @@ impl Extractor {
 
     /// Pass 1 of slab part `k` of `workdir`'s plan on `input` (the planned
     /// volume): writes the part's file. Idempotent: run again, it writes the
-    /// same bytes.
+    /// same bytes. [`Extractor::on_progress`] hears of each slice read (its
+    /// part file is being written by then).
     pub fn slab(
         &self,
         input: Input<'_>,
@@ -40,9 +41,15 @@ impl Extractor {
         let workdir = workdir.as_ref();
         let plan = Plan::read(workdir)?;
         let params = self.step_params(&plan)?;
-        let (mut src, mut grads) = self.open_sources(input)?;
+        let (src, mut grads) = self.open_sources(input)?;
+        let mut tracked = Tracked {
+            inner: src,
+            stage: Stage::Slices,
+            done: 0,
+            progress: self.progress.as_ref(),
+        };
         steps::pass1_slab(
-            src.as_mut(),
+            &mut tracked,
             grads
                 .as_deref_mut()
                 .map(|g| g as &mut dyn crate::grid::SliceSource),
@@ -62,6 +69,8 @@ impl Extractor {
     /// The stitch: the mesh of `workdir`'s parts and selection written to
     /// `path` (format by extension, atomically), as [`Extractor::to_file`]
     /// writes it. The parts stay; [`steps::remove_parts`] removes them.
+    /// [`Extractor::on_progress`] hears of the vertices and triangles written
+    /// (the mesh file is being written by then, under its temporary name).
     pub fn stitch(
         &self,
         workdir: impl AsRef<Path>,
@@ -71,7 +80,13 @@ impl Extractor {
         let plan = Plan::read(workdir)?;
         let params = self.step_params(&plan)?;
         let mut sink = file_sink(path.as_ref(), &plan.input, params.temp_dir.clone())?;
-        steps::stitch(workdir, &params, sink.as_mut())
+        let mut watched = WatchedSink {
+            inner: sink.as_mut(),
+            progress: self.progress.as_ref(),
+            done: 0,
+            total: 0,
+        };
+        steps::stitch(workdir, &params, &mut watched)
     }
 
     /// This builder's parameters at the plan's isovalue, refused when they
