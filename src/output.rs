@@ -16,6 +16,14 @@ pub struct AtomicFile {
     writer: Option<BufWriter<File>>,
 }
 
+/// Whether `name` is an [`AtomicFile`]'s temporary (`.{name}.crease-tmp-{pid}`).
+pub(crate) fn is_atomic_temporary(name: &str) -> bool {
+    name.starts_with('.')
+        && name
+            .rsplit_once(".crease-tmp-")
+            .is_some_and(|(_, pid)| !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()))
+}
+
 impl AtomicFile {
     /// Starts writing `dest` (through `.{name}.crease-tmp-{pid}` in the same directory).
     pub fn create(dest: impl AsRef<Path>) -> Result<Self> {

@@ -32,7 +32,7 @@ pub mod ply;
 mod pockets;
 pub mod reader;
 mod resplit;
-mod scratch;
+pub(crate) mod scratch;
 pub mod sharp_edges;
 pub mod stl;
 pub mod vtp;

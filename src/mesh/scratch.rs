@@ -19,6 +19,14 @@ pub(crate) struct ScratchFile {
     file: File,
 }
 
+/// Whether `name` is a [`ScratchFile`]'s (`crease-<pid>-<n>-<kind>.tmp`).
+pub(crate) fn is_scratch_name(name: &str) -> bool {
+    name.strip_prefix("crease-")
+        .and_then(|rest| rest.strip_suffix(".tmp"))
+        .and_then(|rest| rest.split('-').next())
+        .is_some_and(|pid| !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()))
+}
+
 impl ScratchFile {
     /// Creates `crease-<pid>-<n>-<kind>.tmp` in `dir` (the system temporary
     /// directory when `None`), never reusing an existing name.

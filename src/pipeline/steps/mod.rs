@@ -698,13 +698,19 @@ pub fn stitch(
     Ok(report)
 }
 
-/// A temporary file of a part or selection (`part-00003.bin.tmp.PID`).
+/// A temporary file a killed step leaves in the work directory: a part's or
+/// the selection's (`part-00003.bin.tmp.PID`), the stitch's scratch files
+/// (`crease-PID-N-KIND.tmp`, the work directory being its default temporary
+/// directory) and a mesh written there (`.NAME.crease-tmp-PID`).
 fn is_step_temporary(name: &str) -> bool {
-    (name.starts_with("part-") || name.starts_with(MERGE_FILE)) && name.contains(".bin.tmp.")
+    ((name.starts_with("part-") || name.starts_with(MERGE_FILE)) && name.contains(".bin.tmp."))
+        || crate::mesh::scratch::is_scratch_name(name)
+        || crate::output::is_atomic_temporary(name)
 }
 
 /// Removes the parts and the selection of `workdir`'s plan (after the
-/// stitch), and the temporary files of steps that were killed; the plan
+/// stitch), and the temporary files of steps that were killed (see
+/// `is_step_temporary`); the plan
 /// itself stays, so the run can be stitched again only after the steps are
 /// run again.
 pub fn remove_parts(workdir: &Path) -> Result<()> {
@@ -728,4 +734,34 @@ pub fn remove_parts(workdir: &Path) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_step_temporary;
+
+    #[test]
+    fn the_temporary_files_of_killed_steps_are_known_by_name() {
+        for name in [
+            "part-00003.bin.tmp.4242",
+            "merge.bin.tmp.17",
+            "crease-3363-0-triangles.tmp",
+            "crease-12-7-vertices.tmp",
+            ".scan.ply.crease-tmp-991",
+        ] {
+            assert!(is_step_temporary(name), "{name}");
+        }
+        for name in [
+            "plan.json",
+            "part-00003.bin",
+            "merge.bin",
+            "scan.ply",
+            "crease-notes.tmp",
+            "crease--0-x.tmp",
+            ".scan.ply.crease-tmp-",
+            "scan.ply.crease-tmp-12x",
+        ] {
+            assert!(!is_step_temporary(name), "{name}");
+        }
+    }
 }
