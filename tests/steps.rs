@@ -1,7 +1,8 @@
 //! The pipeline as steps (issue 18): `crease plan`, `slab` × N, `select` and
 //! `stitch` write the bytes `crease extract` writes, for any slab split and
-//! any order of the slab tasks; steps are idempotent; a missing or foreign
-//! step is a clear error and leaves no output.
+//! any order of the slab tasks; a slab task reads only its slices and halo
+//! (a seek: raw, Zarr, a folder of TIFFs); steps are idempotent; a missing
+//! or foreign step is a clear error and leaves no output.
 
 mod common;
 
@@ -449,4 +450,151 @@ fn relative_paths_and_a_gradient_file_are_the_plans_wherever_a_step_runs() {
     run_in(elsewhere.path(), &["select", "--workdir", w, "--quiet"]);
     run_in(elsewhere.path(), &["stitch", "--workdir", w, "--quiet"]);
     assert!(std::fs::read(d.join("s.ply")).unwrap() == std::fs::read(d.join("x.ply")).unwrap());
+}
+
+/// The samples of `raw` (u16, dims x, y, z) as an uncompressed Zarr v2
+/// array at `dir`, `chunk_z` slices a chunk.
+fn zarr_v2(raw: &[u8], dims: [usize; 3], dir: &Path, chunk_z: usize) {
+    let [nx, ny, nz] = dims;
+    std::fs::create_dir(dir).unwrap();
+    let meta = format!(
+        r#"{{"zarr_format": 2, "shape": [{nz}, {ny}, {nx}], "chunks": [{chunk_z}, {ny}, {nx}],
+            "dtype": "<u2", "compressor": null, "fill_value": 0, "order": "C", "filters": null}}"#
+    );
+    std::fs::write(dir.join(".zarray"), meta).unwrap();
+    let chunk = chunk_z * nx * ny * 2;
+    for (c, bytes) in raw.chunks(chunk).enumerate() {
+        let mut bytes = bytes.to_vec();
+        bytes.resize(chunk, 0);
+        std::fs::write(dir.join(format!("{c}.0.0")), bytes).unwrap();
+    }
+}
+
+/// The samples of `raw` (u16 little endian, dims x, y, z) as a folder of
+/// single-page TIFFs at `dir`, one per slice.
+fn tiff_stack(raw: &[u8], dims: [usize; 3], dir: &Path) {
+    use tiff::encoder::{colortype::Gray16, TiffEncoder};
+    let [nx, ny, _] = dims;
+    std::fs::create_dir(dir).unwrap();
+    for (z, bytes) in raw.chunks(nx * ny * 2).enumerate() {
+        let px: Vec<u16> = bytes
+            .chunks_exact(2)
+            .map(|b| u16::from_le_bytes([b[0], b[1]]))
+            .collect();
+        let file = std::fs::File::create(dir.join(format!("s{z:04}.tif"))).unwrap();
+        let mut enc = TiffEncoder::new(file).unwrap();
+        enc.write_image::<Gray16>(nx as u32, ny as u32, &px)
+            .unwrap();
+    }
+}
+
+/// Pass 1 of part `k` through the library; the `done` of each slice it was
+/// handed (progress events of the slices stage).
+fn slab_slices_read(input: &str, work: &Path, k: usize) -> Vec<u64> {
+    use std::sync::{Arc, Mutex};
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    let s = Arc::clone(&seen);
+    let x = crease::Extractor::new()
+        .iso(15500.0)
+        .threads(1)
+        .on_progress(move |e| {
+            if e.stage == crease::Stage::Slices {
+                s.lock().unwrap().push(e.done);
+            }
+            true
+        });
+    x.slab(crease::Input::path(input), work, k).unwrap();
+    let v = seen.lock().unwrap().clone();
+    v
+}
+
+#[test]
+fn a_slab_task_reads_only_its_slices_and_halo_and_writes_the_same_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // 160 cube slabs in 4 parts of 40: the last part needs slices from ~85 on.
+    let dims = [24, 24, 161];
+    let nhdr = synth(
+        d,
+        "deep",
+        &[
+            "box",
+            "--dims",
+            "24,24,161",
+            "--size",
+            "12,14,130",
+            "--rotate",
+            "10,20,0",
+        ],
+    );
+    let raw = std::fs::read(d.join("deep.raw")).unwrap();
+    assert_eq!(raw.len(), dims.iter().product::<usize>() * 2);
+    let zarr = d.join("deep.zarr");
+    zarr_v2(&raw, dims, &zarr, 4);
+    let zarr = zarr.to_str().unwrap().to_string();
+    let tiffs = d.join("deep-tiff");
+    tiff_stack(&raw, dims, &tiffs);
+    let tiffs = tiffs.to_str().unwrap().to_string();
+    for (i, input) in [&nhdr, &zarr, &tiffs].into_iter().enumerate() {
+        let v = Volume {
+            path: input.clone(),
+            iso: "15500",
+        };
+        let want = d.join(format!("x{i}.ply"));
+        extract(&v, &want, &[]);
+        let work = d.join(format!("w{i}"));
+        let out = d.join(format!("s{i}.ply"));
+        ok(&plan(&v, &work, 4, &out, &[]), "plan");
+        let mut handed = Vec::new();
+        for k in [3, 1, 0, 2] {
+            handed.push((k, slab_slices_read(input, &work, k)));
+        }
+        ok(&step("select", &work, &[]), "select");
+        ok(&step("stitch", &work, &[]), "stitch");
+        assert!(
+            std::fs::read(&out).unwrap() == std::fs::read(&want).unwrap(),
+            "{input}: the parts' mesh differs from extract's"
+        );
+        for (k, done) in handed {
+            // Slices handed out are consecutive, up to the halo's end; the
+            // later parts start well past slice 0.
+            assert!(
+                done.windows(2).all(|w| w[1] == w[0] + 1),
+                "{input} part {k}"
+            );
+            let first = done[0];
+            let last = *done.last().unwrap();
+            assert!(
+                last >= (40 * k as u64 + 40).min(160),
+                "{input} part {k}: {done:?}"
+            );
+            if k == 0 {
+                assert_eq!(first, 1, "{input}: part 0 reads from slice 0");
+            } else {
+                // Part 3 from past slice 72 (the damaged chunks below).
+                assert!(
+                    first > 1 && (k < 3 || first > 72),
+                    "{input} part {k} was handed slices from {first} on"
+                );
+            }
+        }
+    }
+    // The chunks and slice files before the last part's reach are never
+    // read: garbage there fails part 0, not part 3.
+    for c in 0..18 {
+        std::fs::write(Path::new(&zarr).join(format!("{c}.0.0")), b"not a chunk").unwrap();
+    }
+    // (The first slice file gives the stack's format when it is opened.)
+    for z in 1..72 {
+        std::fs::write(
+            Path::new(&tiffs).join(format!("s{z:04}.tif")),
+            b"not a TIFF",
+        )
+        .unwrap();
+    }
+    for work in [d.join("w1"), d.join("w2")] {
+        ok(&slab(&work, 3, 1), "slab 3 over damaged early slices");
+        let out = slab(&work, 0, 1);
+        assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    }
 }

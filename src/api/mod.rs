@@ -639,6 +639,13 @@ impl SliceSource for Tracked<'_, '_> {
             },
         )
     }
+
+    /// Forwarded; `done` stays the index of the next slice.
+    fn skip_slices(&mut self, n: usize, scratch: &mut [f32]) -> Result<()> {
+        self.inner.skip_slices(n, scratch)?;
+        self.done += n as u64;
+        Ok(())
+    }
 }
 
 /// A source with its spacing replaced (for sources that cannot take an
@@ -663,6 +670,10 @@ impl SliceSource for Respaced<'_> {
 
     fn next_slice(&mut self, out: &mut [f32]) -> Result<()> {
         self.inner.next_slice(out)
+    }
+
+    fn skip_slices(&mut self, n: usize, scratch: &mut [f32]) -> Result<()> {
+        self.inner.skip_slices(n, scratch)
     }
 }
 

@@ -14,7 +14,7 @@ pub mod source;
 pub mod window;
 
 pub use bits::{active_cubes_row, usable_gradient, BitPlane};
-pub use source::{Dtype, Endian, SliceSource, VolumeInfo};
+pub use source::{read_and_drop, skipped_to, Dtype, Endian, SliceSource, VolumeInfo};
 pub use window::SliceWindow;
 
 /// The CT geometry of a regular grid: the one place that knows spacing, origin

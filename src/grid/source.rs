@@ -137,4 +137,35 @@ pub trait SliceSource: Send {
     /// Reads the next z-slice into `out`. An error (never a short slice) if the
     /// data ends early or is corrupt; an error if called more than nz times.
     fn next_slice(&mut self, out: &mut [f32]) -> crate::Result<()>;
+
+    /// Moves past the next `n` slices without handing them out: a seek
+    /// where the format allows it cheaply (memory-mapped files, a file per
+    /// slice, Zarr chunks), else the slices are read into `scratch` (one
+    /// slice long) and dropped. An error if fewer than `n` slices are left.
+    fn skip_slices(&mut self, n: usize, scratch: &mut [f32]) -> crate::Result<()> {
+        read_and_drop(self, n, scratch)
+    }
+}
+
+/// Skips `n` slices of `src` by reading them into `scratch`: what
+/// [`SliceSource::skip_slices`] does for a source that cannot seek.
+pub fn read_and_drop<S: SliceSource + ?Sized>(
+    src: &mut S,
+    n: usize,
+    scratch: &mut [f32],
+) -> crate::Result<()> {
+    for _ in 0..n {
+        src.next_slice(scratch)?;
+    }
+    Ok(())
+}
+
+/// The position after skipping `n` slices from `z` of `nz`, or the error
+/// [`SliceSource::skip_slices`] gives when fewer are left.
+pub fn skipped_to(path: &str, z: usize, n: usize, nz: usize) -> crate::Result<usize> {
+    z.checked_add(n).filter(|&to| to <= nz).ok_or_else(|| {
+        crate::Error::Other(format!(
+            "{path}: internal: {n} slices skipped from slice {z} of {nz}"
+        ))
+    })
 }

@@ -258,7 +258,7 @@ pub fn compute_gradients(
     let mut t_grad = Duration::ZERO;
     let bar = Progress::new(progress, "gradients", nz as u64, "slices");
     let reach = params.reach();
-    let ((), read) = with_reader(src, None, |next, give_back| {
+    let ((), read) = with_reader(src, 0, None, |next, give_back| {
         let mut g = 0usize;
         for t in 0..nz {
             let s = next()?;
@@ -421,9 +421,24 @@ fn run_pass1(
     let nz = grid.dims[2];
     let slices = pass.span.slices;
     let counted = pass.span.counted.clone();
+    let skip = pass.span.first_read;
     let bar = Progress::new(params.progress, "pass 1", slices as u64, "slices");
-    let ((), read) = with_reader(src, Some(params.iso), |next, give_back| {
-        for t in 0..slices {
+    let ((), read) = with_reader(src, skip, Some(params.iso), |next, give_back| {
+        // Slices before the span's first read feed nothing the part keeps
+        // (see `Span::first_read`): zeros stand in for them, unread.
+        let mut zeros = Vec::new();
+        for t in 0..skip.min(slices) {
+            let data = if zeros.len() == grid.slice_len() {
+                std::mem::take(&mut zeros)
+            } else {
+                vec![0f32; grid.slice_len()]
+            };
+            let below = BitPlane::new(grid.dims[0], grid.dims[1]);
+            zeros = pass.push_scalars(data, Some(below));
+            pass.advance(t + 1 == nz)?;
+            bar.inc(1);
+        }
+        for t in skip.min(slices)..slices {
             let s = next()?;
             if counted.contains(&t) {
                 count_samples(&mut pass.report, &s.range);

@@ -303,6 +303,12 @@ pub(super) struct Span {
     pub(super) counted: std::ops::Range<usize>,
     /// Scalar slices read: the windows' needs of the positioned slabs.
     pub(super) slices: usize,
+    /// The first slice whose samples the run reads: every window the first
+    /// computed gradient slice and positioned slab look into is filled from
+    /// here on (the scalar, gradient and reach-map windows together, one
+    /// behind the other, with room to spare). The slices before it are
+    /// skipped ([`SliceSource::skip_slices`]) and stand as zeros.
+    pub(super) first_read: usize,
 }
 
 impl Span {
@@ -320,12 +326,17 @@ impl Span {
             Some(last) => (reach.scalars_for_grad(g1 - 1).max(last + 2) + 1).min(nz),
             None => nz,
         };
+        let windows = reach.scalar_capacity()
+            + reach.grad_capacity()
+            + (reach.hi - reach.lo + 2) as usize
+            + 2;
         Span {
             owned: owned.clone(),
             positioned,
             grads: g0..g1,
             counted: owned.start..counted_end,
             slices,
+            first_read: g0.saturating_sub(windows),
         }
     }
 }
@@ -486,8 +497,8 @@ impl<'a> Pass1<'a> {
         }
     }
 
-    /// Gradient slice `next_grad`, before this run's span: zeros, or read
-    /// from the gradient file (which streams from slice 0).
+    /// Gradient slice `next_grad`, before this run's span: zeros (the
+    /// gradient file skips it: a seek where it can).
     pub(super) fn skip_gradient_slice(&mut self) -> Result<()> {
         match &mut self.source {
             GradientSource::Computed(_) => self.grads.push_with(|out| {
@@ -495,7 +506,7 @@ impl<'a> Pass1<'a> {
                 Ok(())
             }),
             GradientSource::File(f, buf) => {
-                f.next_slice(buf)?;
+                f.skip_slices(1, buf)?;
                 self.grads.push_with(|out| {
                     out.fill([0.0; 3]);
                     Ok(())

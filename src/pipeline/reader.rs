@@ -12,13 +12,15 @@ pub(super) struct ReadSlice {
     pub(super) above: Option<BitPlane>,
 }
 
-/// Runs `f` with a reader thread streaming `src`'s slices through a bounded
-/// channel; `f` receives them in order. With `classify` = `Some(iso)` the
-/// reader also classifies each slice against the isovalue
+/// Runs `f` with a reader thread streaming `src`'s slices from slice `skip`
+/// on (the ones before are skipped, [`SliceSource::skip_slices`]) through a
+/// bounded channel; `f` receives them in order. With `classify` =
+/// `Some(iso)` the reader also classifies each slice against the isovalue
 /// ([`BitPlane::set_above`]) off the consumer's thread. Returns `f`'s result
 /// and the read time.
 pub(super) fn with_reader<T>(
     src: &mut dyn SliceSource,
+    skip: usize,
     classify: Option<f32>,
     f: impl FnOnce(&mut dyn FnMut() -> Result<ReadSlice>, &dyn Fn(Vec<f32>)) -> Result<T>,
 ) -> Result<(T, f64)> {
@@ -30,7 +32,18 @@ pub(super) fn with_reader<T>(
     std::thread::scope(|scope| {
         let reader = scope.spawn(move || {
             let mut busy = Duration::ZERO;
-            for _ in 0..nz {
+            if skip > 0 {
+                let t0 = Instant::now();
+                // Untouched (no memory) unless the source reads to skip.
+                let mut scratch = vec![0f32; n];
+                let skipped = src.skip_slices(skip, &mut scratch);
+                busy += t0.elapsed();
+                if let Err(e) = skipped {
+                    let _ = full_tx.send(Err(e));
+                    return busy.as_secs_f64();
+                }
+            }
+            for _ in skip.min(nz)..nz {
                 let mut buf = empty_rx.try_recv().unwrap_or_else(|_| vec![0f32; n]);
                 let t0 = Instant::now();
                 let r = src.next_slice(&mut buf);

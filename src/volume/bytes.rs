@@ -513,6 +513,17 @@ impl SliceSource for MappedSource {
         }
         Ok(())
     }
+
+    fn skip_slices(&mut self, n: usize, _scratch: &mut [f32]) -> Result<()> {
+        let nz = self.info.grid.dims[2];
+        self.z = crate::grid::skipped_to(&self.info.path, self.z, n, nz)?;
+        let held =
+            matches!(&self.window, Some((first, _)) if self.z < first + self.slices_per_window);
+        if !held {
+            self.release(); // the next slice maps its own window
+        }
+        Ok(())
+    }
 }
 
 /// A decoded (or piped) byte stream, read one slice at a time into a reused buffer.

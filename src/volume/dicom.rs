@@ -816,6 +816,11 @@ impl SliceSource for DicomSource {
         self.z += 1;
         Ok(())
     }
+
+    fn skip_slices(&mut self, n: usize, _scratch: &mut [f32]) -> Result<()> {
+        self.z = crate::grid::skipped_to(&self.info.path, self.z, n, self.slices.len())?;
+        Ok(())
+    }
 }
 
 /// Reads and decodes one file's pixels into `out`, rescaled.

@@ -191,4 +191,9 @@ impl SliceSource for SliceFilesSource {
         self.z += 1;
         Ok(())
     }
+
+    fn skip_slices(&mut self, n: usize, _scratch: &mut [f32]) -> Result<()> {
+        self.z = crate::grid::skipped_to(&self.info.path, self.z, n, self.files.len())?;
+        Ok(())
+    }
 }

@@ -463,6 +463,16 @@ impl SliceSource for TiffSource {
         }
         Ok(())
     }
+
+    /// A stack of files seeks (each slice opens its own file); the pages of
+    /// a multi-page file are read in turn.
+    fn skip_slices(&mut self, n: usize, scratch: &mut [f32]) -> Result<()> {
+        if !matches!(self.layout, Layout::Stack(_)) {
+            return crate::grid::read_and_drop(self, n, scratch);
+        }
+        self.z = crate::grid::skipped_to(&self.info.path, self.z, n, self.info.grid.dims[2])?;
+        Ok(())
+    }
 }
 
 /// One single-page TIFF slice file read on its own, for `extract --follow`

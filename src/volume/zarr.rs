@@ -680,4 +680,15 @@ impl SliceSource for ZarrSource {
         }
         Ok(())
     }
+
+    /// Chunks are decoded when a slice of theirs is read: the layers
+    /// skipped are never decoded.
+    fn skip_slices(&mut self, n: usize, _scratch: &mut [f32]) -> Result<()> {
+        self.z = crate::grid::skipped_to(&self.info.path, self.z, n, self.info.grid.dims[2])?;
+        if !self.layer_z.contains(&self.z) {
+            self.layer = Vec::new();
+            self.layer_z = 0..0;
+        }
+        Ok(())
+    }
 }

@@ -25,8 +25,9 @@
 //!   slabs), computing the gradient slices they reach. Its vertex ids start
 //!   at 0; the halo slab before it numbers back from 0 (wrapping), and the
 //!   later steps add the part's base, the vertices of the parts before it.
-//!   It reads the volume from slice 0 (a [`SliceSource`] streams, it does
-//!   not seek), but computes only its span.
+//!   It reads the volume from the first slice its windows need (a seek
+//!   where the source can, [`SliceSource::skip_slices`]), and computes only
+//!   its span.
 //! * **The selection** gathers the parts' candidates and near cubes (small:
 //!   sharp features are curves), offsets their ids, and selects as one run.
 //! * **The final pass** runs in the stitch: its repairs look across slabs
