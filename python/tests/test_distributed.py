@@ -113,7 +113,7 @@ def zarr_v2(raw, dims, path, chunk_z):
 
 
 def test_a_zarr_array_read_per_slab_gives_the_same_bytes(client, tmp_path):
-    vol, want = volume_and_want(tmp_path, "noisy")
+    vol, _ = volume_and_want(tmp_path, "noisy")
     header = vol.read_text()
     assert "type: uint16" in header or "type: unsigned short" in header, header
     assert re.search(r"(?m)^endian: little", header), header
