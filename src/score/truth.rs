@@ -24,6 +24,7 @@
 //! was inserted along its length with the search radius as margin.
 
 use crate::error::{Error, Result};
+use crate::geom::{cross, dot, norm, segment_distance, sub};
 use crate::mesh::sharp_edges::{
     DegreeCounts, MeshData, SharpEdgeFinder, SharpEdgeParams, SharpGraph, TruthMesh, VoxelFrame,
 };
@@ -196,7 +197,7 @@ impl Truth {
         match &self.surface {
             TrueSurface::Solid(g) => {
                 let n = cross(sub(t[1], t[0]), sub(t[2], t[0]));
-                if len(n) == 0.0 {
+                if norm(n) == 0.0 {
                     return None;
                 }
                 let h = 0.05 * self.frame.min_spacing();
@@ -211,7 +212,7 @@ impl Truth {
             TrueSurface::Mesh(m) => {
                 let u = t.map(|p| self.frame.apply(p));
                 let n = cross(sub(u[1], u[0]), sub(u[2], u[0]));
-                if len(n) == 0.0 {
+                if norm(n) == 0.0 {
                     return None;
                 }
                 let (_, k) = m.nearest(self.frame.apply(c))?;
@@ -397,26 +398,6 @@ impl SharpGraph {
     }
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn len(a: [f64; 3]) -> f64 {
-    dot(a, a).sqrt()
-}
-
 fn lerp(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
     [0, 1, 2].map(|d| a[d] + t * (b[d] - a[d]))
 }
@@ -446,7 +427,7 @@ fn match_corners(graph: &SharpGraph, degrees: &[u32], truth: &Truth) -> Vec<Corn
             let u = tau.apply(c.position);
             let mut best: Option<(usize, f64)> = None;
             for &i in odd.iter().filter(|&&i| same_kind(c.edges, degrees[i])) {
-                let d = len(sub(tau.apply32(graph.positions[i]), u));
+                let d = norm(sub(tau.apply32(graph.positions[i]), u));
                 if d <= MATCH_RADIUS_VOXELS {
                     pairs.push((d, ci, i));
                 }
@@ -460,7 +441,7 @@ fn match_corners(graph: &SharpGraph, degrees: &[u32], truth: &Truth) -> Vec<Corn
                 nearest: best.map(|(i, _)| graph.positions[i]),
                 nearest_degree: best.map(|(i, _)| degrees[i]),
                 distance: best
-                    .map(|(i, _)| len(sub(graph.positions[i].map(f64::from), c.position))),
+                    .map(|(i, _)| norm(sub(graph.positions[i].map(f64::from), c.position))),
                 distance_voxels: best.map(|(_, d)| d),
                 matched_distance_voxels: None,
             }
@@ -494,9 +475,9 @@ fn near_length(
     );
     let (mut total, mut near) = (0.0, 0.0);
     for &(wa, wb) in segments {
-        let world = len(sub(wb, wa));
+        let world = norm(sub(wb, wa));
         let (a, b) = (tau.apply(wa), tau.apply(wb));
-        let pieces = (len(sub(b, a)) / SAMPLE_STEP_VOXELS).ceil().max(1.0);
+        let pieces = (norm(sub(b, a)) / SAMPLE_STEP_VOXELS).ceil().max(1.0);
         let n = pieces as u64;
         let hits = (0..n)
             .filter(|&k| index.within(lerp(a, b, (k as f64 + 0.5) / pieces), radius))
@@ -505,18 +486,6 @@ fn near_length(
         total += world;
     }
     (total, near)
-}
-
-/// Distance from `p` to the segment `a`–`b`.
-fn point_segment_distance(p: [f64; 3], a: [f64; 3], b: [f64; 3]) -> f64 {
-    let ab = sub(b, a);
-    let l2 = dot(ab, ab);
-    let t = if l2 > 0.0 {
-        (dot(sub(p, a), ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    len(sub(p, lerp(a, b, t)))
 }
 
 /// A spatial hash of segments in unit cells: a query looks at one cell only.
@@ -532,7 +501,7 @@ impl SegmentIndex {
     fn new(segments: Vec<([f64; 3], [f64; 3])>, radius: f64) -> Self {
         let mut cells: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
         for (i, &(a, b)) in segments.iter().enumerate() {
-            let pieces = len(sub(b, a)).ceil().clamp(1.0, 1e6) as u64;
+            let pieces = norm(sub(b, a)).ceil().clamp(1.0, 1e6) as u64;
             for k in 0..pieces {
                 let p = lerp(a, b, k as f64 / pieces as f64);
                 let q = lerp(a, b, (k + 1) as f64 / pieces as f64);
@@ -560,7 +529,7 @@ impl SegmentIndex {
         self.cells.get(&cell).is_some_and(|list| {
             list.iter().any(|&i| {
                 let (a, b) = self.segments[i as usize];
-                point_segment_distance(p, a, b) <= radius
+                segment_distance(p, a, b) <= radius
             })
         })
     }
