@@ -275,15 +275,28 @@ fn sigint_sigterm_and_sighup_mid_run_leave_nothing_behind() {
         (libc::SIGHUP, 129, "SIGHUP"),
     ] {
         let run = Area::new();
-        let mut child = crease()
+        let mut child = crease();
+        child
             .args(["extract", "-", "--dims", "256,256,256", "--dtype", "u16"])
             .args(["--iso", "15500"])
             .args(["-o", s(&run.out.join("m.ply")), "--temp-dir", s(&run.tmp)])
             .args(["--report", s(&run.out.join("r.json")), "--quiet"])
             .stdin(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+            .stderr(Stdio::piped());
+        // A test run started in the background (`cargo test &`, nohup) hands
+        // its children SIGINT (and under nohup SIGHUP) ignored, and crease
+        // keeps an inherited SIG_IGN as a background job expects: give the
+        // child the default dispositions so the handler under test is the one
+        // installed.
+        // SAFETY: only async-signal-safe calls between fork and exec.
+        unsafe {
+            child.pre_exec(|| {
+                libc::signal(libc::SIGINT, libc::SIG_DFL);
+                libc::signal(libc::SIGHUP, libc::SIG_DFL);
+                Ok(())
+            });
+        }
+        let mut child = child.spawn().unwrap();
         let (resume, stalled) = std::sync::mpsc::channel::<()>();
         let mut stdin = child.stdin.take().unwrap();
         let input = bytes.clone();

@@ -325,6 +325,9 @@ def test_ctrl_c_interrupts_cleanly(tmp_path):
     script = textwrap.dedent(
         """
         import os, signal, threading, time, numpy as np, crease
+        # A test run started in the background inherits SIGINT ignored, and
+        # Python then installs no handler: install the usual one.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         vol = np.random.default_rng(1).random((160, 160, 160), dtype=np.float32)
         threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
         t = time.monotonic()
