@@ -231,3 +231,42 @@ fn curved_faces_are_not_taken_for_edges() {
         assert_eq!(truth["corners_matched"], 8, "{extra:?}: {truth}");
     }
 }
+
+/// A tetrahedron in a general pose (the sweep's seed 1 case 17), f32, σ 1.16:
+/// along its edges a few triangles have three edge vertices, their three sides
+/// all reading sharp, and the graph had 3-cycles (degree error 4 at
+/// b2d5eaf). Flipping such a chain triangle's longest side (`caps.rs`) leaves
+/// plain chains between the four corners.
+#[test]
+fn chain_triangles_along_an_edge_leave_no_three_cycle() {
+    let dir = tempfile::tempdir().unwrap();
+    let synth = [
+        "tetrahedron",
+        "--dims",
+        "64,64,64",
+        "--rotate",
+        "-126.2521,-50.1967,9.2917",
+        "--blur",
+        "1.157",
+        "--noise",
+        "0.0026",
+        "--seed",
+        "977477311",
+        "--dtype",
+        "f32",
+    ];
+    let r = case_report(dir.path(), "tet", &synth, &[]);
+    let g = &r["sharp_graph"];
+    assert_eq!(g["truth"]["degree_error"], 0, "{g}");
+    assert_eq!(g["degree"]["3"], 4, "{g}");
+    assert_eq!(g["degree"]["gt3"], 0, "{g}");
+    assert!(r["mesh"]["cap_flips"].as_u64().unwrap() > 0);
+    // Without the flips (the paper has none), the cycles are there.
+    let off = case_report(dir.path(), "tet", &synth, &["--no-cap-flips"]);
+    assert!(
+        off["sharp_graph"]["truth"]["degree_error"]
+            .as_u64()
+            .unwrap()
+            > 0
+    );
+}

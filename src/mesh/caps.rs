@@ -22,6 +22,17 @@
 //!       ‾‾‾                      ‾s‾
 //! ```
 //!
+//! **Chain triangles** are flipped the same way: a triangle whose three corners
+//! are all edge vertices (class 1, none a corner) lies along one feature line,
+//! and a polyline cannot run along all three of its sides, so one of them is a
+//! shortcut. Left alone, its three edges all read sharp where the faces turn
+//! and SELECTIVEFINDSHARP's graph gets a 3-cycle: two spurious vertices of
+//! degree 3 (or one of degree 4) on an edge that should be a plain chain. Its
+//! longest edge is taken as the shortcut and flipped as a cap's, the apex being
+//! the corner opposite it. (A triangle with a corner vertex is left alone:
+//! flipping those too lost corners, total degree error 1053 → 1211 on the
+//! sweep's 200 cases, seed 1; the chain triangles alone took it 1113 → 1053.)
+//!
 //! A flip is made only when the edge a–b has exactly one other triangle, that
 //! triangle runs it the opposite way (consistent orientation), x is not s, no
 //! triangle of the window already has the edge x–s (a flip would make it
@@ -54,6 +65,25 @@ pub(super) fn cap_apex(p: [[f32; 3]; 3]) -> Option<usize> {
         let uv: f64 = (0..3).map(|d| u[d] * v[d]).sum();
         uu > 0.0 && vv > 0.0 && uv <= cos_cap * (uu * vv).sqrt()
     })
+}
+
+/// For a chain triangle (all three corners edge vertices), the corner opposite
+/// its longest side, the side taken for a shortcut of the feature line (module
+/// docs); the first such corner on a tie.
+pub(super) fn chain_apex(p: [[f32; 3]; 3]) -> usize {
+    let side = |k: usize| {
+        let (a, b) = (p[(k + 1) % 3], p[(k + 2) % 3]);
+        (0..3)
+            .map(|d| (f64::from(a[d]) - f64::from(b[d])).powi(2))
+            .sum::<f64>()
+    };
+    let mut apex = 0;
+    for k in 1..3 {
+        if side(k) > side(apex) {
+            apex = k;
+        }
+    }
+    apex
 }
 
 /// Key of the undirected edge {a, b}.
@@ -244,6 +274,16 @@ fn existing_edges<'a>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_chain_triangle_flips_its_longest_side() {
+        let p = [[0.0, 0.0, 0.0], [3.0, 0.2, 0.0], [1.0, 1.0, 0.0]];
+        // Sides: opposite 0 is (3,.2)-(1,1) ≈ 2.15, opposite 1 is √2, opposite
+        // 2 is ≈ 3.01, the longest.
+        assert_eq!(chain_apex(p), 2);
+        let rotated = [p[1], p[2], p[0]];
+        assert_eq!(chain_apex(rotated), 1);
+    }
 
     #[test]
     fn a_cap_is_a_triangle_with_an_angle_of_160_degrees_or_more() {

@@ -16,7 +16,7 @@
 //! Output vertex ids are compact: a vertex merged away is dropped, and a kept
 //! vertex's output id is its id minus the number of merged ids below it.
 
-use super::caps::{cap_apex, edge_key, Cap, CapFlips, CapSlab};
+use super::caps::{cap_apex, chain_apex, edge_key, Cap, CapFlips, CapSlab};
 use super::pockets::{PocketSlab, Pockets, REMOVED};
 use super::resplit::{self, ResplitSlab, SplitQuad};
 use super::scratch::ScratchFile;
@@ -844,7 +844,8 @@ fn triangulate_one(
 }
 
 /// Files triangle `t` (corners of a quad) of slab `out` under its edges that
-/// join two sharp vertices, and as a cap if it is one.
+/// join two sharp vertices, and as a cap if it is one (a cap proper, or a
+/// chain triangle of three edge vertices; `caps.rs`).
 fn note_sharp_edges(
     t: &[usize; 3],
     pos: &[[f32; 3]; 4],
@@ -865,10 +866,17 @@ fn note_sharp_edges(
             out.sharp_edges.push((key, index));
         }
     }
-    if let Some(apex) = cap_apex(t.map(|i| pos[i])) {
+    let p = t.map(|i| pos[i]);
+    if let Some(apex) = cap_apex(p) {
         if sharp((apex + 1) % 3) && sharp((apex + 2) % 3) {
             out.caps.push(Cap { tri: index, apex });
         }
+    } else if t.iter().all(|&k| class[k] == 1) {
+        // Three edge vertices (class 1; a corner is 2): a chain triangle.
+        out.caps.push(Cap {
+            tri: index,
+            apex: chain_apex(p),
+        });
     }
 }
 
