@@ -1,6 +1,7 @@
 //! Unit tests of vertex positioning on small grids with exact analytic gradients.
 
 use super::*;
+use crate::geom::{cross, dot, norm, sub};
 use crate::grid::Grid;
 
 /// A solid {x : nᵢ·x ≤ dᵢ for all i}: the field min_i (dᵢ − nᵢ·x) (≥ 0 inside,
@@ -14,26 +15,6 @@ fn min_field(planes: &[([f64; 3], f64)], p: [f64; 3]) -> (f32, [f32; 3]) {
         }
     }
     (best.0 as f32, best.1.map(|c| -c as f32))
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn norm(a: [f64; 3]) -> f64 {
-    dot(a, a).sqrt()
 }
 
 fn unit(a: [f64; 3]) -> [f64; 3] {
