@@ -33,7 +33,9 @@
 //! flipping those too lost corners, total degree error 1053 → 1211 on the
 //! sweep's 200 cases, seed 1; the chain triangles alone took it 1113 → 1053.)
 //!
-//! A flip is made only when the edge a–b has exactly one other triangle, that
+//! A flip is made only when the edge a–b has exactly one other triangle (not
+//! counting copies of the cap on its own three vertices, which merging can
+//! leave and the final pass drops or cancels as a group), that
 //! triangle runs it the opposite way (consistent orientation), x is not s, no
 //! triangle of the window already has the edge x–s (a flip would make it
 //! non-manifold), and neither triangle has been flipped before. Decisions are
@@ -221,12 +223,22 @@ impl CapFlips {
         }
         let t = part.triangle(cap.tri);
         let (a, b, s) = (t[(cap.apex + 1) % 3], t[(cap.apex + 2) % 3], t[cap.apex]);
+        // Triangles on the cap's own three vertices are its copies (a
+        // duplicate, or the reversed one of a zero-area fold): written or
+        // cancelled as a group, they are not a partner across a–b.
+        let copy = |e: &(usize, usize)| {
+            slabs
+                .iter()
+                .find(|s| s.z() == e.0)
+                .filter(|s| e.1 < s.len())
+                .is_some_and(|s| same_vertices(s.triangle(e.1), t))
+        };
         let others: Vec<(usize, usize)> = self
             .edges
             .get(&edge_key(a, b))?
             .iter()
             .copied()
-            .filter(|&e| e != me)
+            .filter(|e| *e != me && !copy(e))
             .collect();
         let [partner] = others[..] else {
             return None;
@@ -249,6 +261,14 @@ impl CapFlips {
             new_partner: [x, b, s],
         })
     }
+}
+
+/// True if triangles `p` and `q` have the same three vertices, in any order.
+fn same_vertices(p: [u32; 3], q: [u32; 3]) -> bool {
+    let (mut p, mut q) = (p, q);
+    p.sort_unstable();
+    q.sort_unstable();
+    p == q
 }
 
 /// Which of the `wanted` edges some triangle of `slabs` already has.
@@ -283,6 +303,70 @@ mod tests {
         assert_eq!(chain_apex(p), 2);
         let rotated = [p[1], p[2], p[0]];
         assert_eq!(chain_apex(rotated), 1);
+    }
+
+    /// One slab of triangles, every edge filed (all vertices sharp).
+    struct Slab {
+        tris: Vec<[u32; 3]>,
+        caps: Vec<Cap>,
+        edges: Vec<(u64, usize)>,
+    }
+
+    impl Slab {
+        fn new(tris: Vec<[u32; 3]>, caps: Vec<Cap>) -> Self {
+            let edges = tris
+                .iter()
+                .enumerate()
+                .flat_map(|(i, t)| (0..3).map(move |k| (edge_key(t[k], t[(k + 1) % 3]), i)))
+                .collect();
+            Slab { tris, caps, edges }
+        }
+    }
+
+    impl CapSlab for Slab {
+        fn z(&self) -> usize {
+            0
+        }
+        fn caps(&self) -> &[Cap] {
+            &self.caps
+        }
+        fn triangle(&self, i: usize) -> [u32; 3] {
+            self.tris[i]
+        }
+        fn len(&self) -> usize {
+            self.tris.len()
+        }
+        fn sharp_edges(&self) -> &[(u64, usize)] {
+            &self.edges
+        }
+    }
+
+    fn flips_of(slab: &Slab) -> Vec<Flip> {
+        let mut flips = CapFlips::default();
+        flips.add(slab);
+        let pending = [slab as &dyn CapSlab];
+        flips.decide(0..=0, pending.iter().copied(), std::iter::empty())
+    }
+
+    #[test]
+    fn a_cap_with_copies_of_itself_still_flips_with_its_partner() {
+        // Cap (a, b, s) = (0, 1, 2), apex s; the partner (1, 0, 3) across a–b.
+        let cap = Cap { tri: 0, apex: 2 };
+        let alone = Slab::new(vec![[0, 1, 2], [1, 0, 3]], vec![cap]);
+        let want = (vec![0, 3, 2], vec![3, 1, 2]);
+        let got = flips_of(&alone);
+        assert_eq!(got.len(), 1);
+        assert_eq!((got[0].new_cap.to_vec(), got[0].new_partner.to_vec()), want);
+        // Merging left a duplicate of the cap and a reversed copy (a fold of
+        // zero area) on the same vertices: they do not count as partners.
+        let copies = Slab::new(vec![[0, 1, 2], [1, 2, 0], [1, 0, 2], [1, 0, 3]], vec![cap]);
+        let got = flips_of(&copies);
+        assert_eq!(got.len(), 1, "the copies hid the partner");
+        assert_eq!(got[0].partner, (0, 3));
+        // A second triangle across a–b on other vertices still blocks it (the
+        // edge is non-manifold).
+        let two = Slab::new(vec![[0, 1, 2], [1, 0, 3], [1, 0, 4]], vec![cap]);
+        assert!(flips_of(&two).is_empty());
     }
 
     #[test]
