@@ -5,8 +5,6 @@ built), else `crease` on PATH.
 """
 
 import json
-import os
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -15,16 +13,7 @@ import numpy as np
 import pytest
 
 import crease
-
-CREASE = os.environ.get("CREASE_BIN") or shutil.which("crease")
-
-
-def cli(*args):
-    if CREASE is None:
-        pytest.fail("no crease binary: set CREASE_BIN or put crease on PATH")
-    out = subprocess.run([CREASE, *map(str, args)], capture_output=True, text=True)
-    assert out.returncode == 0, f"crease {' '.join(map(str, args))}: {out.stderr}"
-    return out
+from crease_cli import cli
 
 
 def read_ply(path):

@@ -12,8 +12,6 @@ import gzip
 import json
 import os
 import re
-import shutil
-import subprocess
 
 import pytest
 
@@ -21,17 +19,9 @@ distributed = pytest.importorskip("distributed")
 
 import crease  # noqa: E402
 import crease.distributed  # noqa: E402
+from crease_cli import cli  # noqa: E402
 
-CREASE = os.environ.get("CREASE_BIN") or shutil.which("crease")
 MIB = 1 << 20
-
-
-def cli(*args):
-    if CREASE is None:
-        pytest.fail("no crease binary: set CREASE_BIN or put crease on PATH")
-    out = subprocess.run([CREASE, *map(str, args)], capture_output=True, text=True)
-    assert out.returncode == 0, f"crease {' '.join(map(str, args))}: {out.stderr}"
-    return out
 
 
 def local_cluster():
