@@ -270,3 +270,33 @@ fn chain_triangles_along_an_edge_leave_no_three_cycle() {
             > 0
     );
 }
+
+/// A stepped block in a general pose at spacing 1,1,1.5 (the sweep's seed 1
+/// case 114), u16, σ 0.91 with noise: beside one corner a sliver of the corner
+/// vertex and two edge vertices of the chain leaving it read sharp on all three
+/// sides (one vertex of degree 4). Flipped as a cap (`caps.rs`, corner
+/// slivers), the graph is exact: 16 corners of degree 3, no loose end.
+#[test]
+fn a_corner_sliver_leaves_no_three_cycle() {
+    let dir = tempfile::tempdir().unwrap();
+    let synth = [
+        "block",
+        "--dims",
+        "64,64,43",
+        "--spacing",
+        "1,1,1.5",
+        "--rotate",
+        "118.5807,-7.5361,-23.0439",
+        "--blur",
+        "0.914",
+        "--noise",
+        "44.12",
+        "--seed",
+        "799976869",
+    ];
+    let r = case_report(dir.path(), "block", &synth, &[]);
+    let g = &r["sharp_graph"];
+    assert_eq!(g["truth"]["degree_error"], 0, "{g}");
+    assert_eq!(g["degree"]["3"], 16, "{g}");
+    assert_eq!(g["degree"]["gt3"], 0, "{g}");
+}

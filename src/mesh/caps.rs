@@ -33,6 +33,17 @@
 //! flipping those too lost corners, total degree error 1053 → 1211 on the
 //! sweep's 200 cases, seed 1; the chain triangles alone took it 1113 → 1053.)
 //!
+//! **Corner slivers** likewise: a triangle of a corner vertex and two edge
+//! vertices whose largest angle, at least 120°, is at an edge vertex lies along
+//! the one chain leaving the corner through that vertex, and its long side (from
+//! the corner) is a shortcut of it: a 3-cycle at the corner, the commonest
+//! remaining cause of a degree error of 1–2 on blocks and pockets. Flipped as a
+//! cap with that vertex as apex. (Sweep, 200 cases: degree error 0 in 38 → 41
+//! of 104 anisotropic sharp cases on seed 1, 43 → 47 of 98 on seed 20261223,
+//! total 1050 → 1056 and 1200 → 1190, folds 719 → 710 and 707 → 699, corners
+//! −1 of 1078; at 140° the same in smaller steps. A triangle with a corner
+//! whose longest side is flipped whatever its angles lost corners: 1211.)
+//!
 //! A flip is made only when the edge a–b has exactly one other triangle (not
 //! counting copies of the cap on its own three vertices, which merging can
 //! leave and the final pass drops or cancels as a group), that
@@ -57,7 +68,29 @@ pub(super) struct Cap {
 /// The corner of triangle `p` whose angle is at least [`CAP_ANGLE_DEG`], if
 /// any (at most one corner can be obtuse).
 pub(super) fn cap_apex(p: [[f32; 3]; 3]) -> Option<usize> {
-    let cos_cap = CAP_ANGLE_DEG.to_radians().cos();
+    apex_beyond(p, CAP_ANGLE_DEG)
+}
+
+/// A corner sliver's largest angle is at least this (degrees): see the
+/// module docs.
+pub(crate) const CORNER_SLIVER_ANGLE_DEG: f64 = 120.0;
+
+/// The corner of a triangle of one corner vertex and two edge vertices (`p`,
+/// `class`: the sharp flags) that makes it a corner sliver: an edge vertex
+/// with an angle of at least [`CORNER_SLIVER_ANGLE_DEG`] (module docs).
+pub(super) fn corner_sliver_apex(p: [[f32; 3]; 3], class: [u8; 3]) -> Option<usize> {
+    let mut sorted = class;
+    sorted.sort_unstable();
+    if sorted != [1, 1, 2] {
+        return None;
+    }
+    apex_beyond(p, CORNER_SLIVER_ANGLE_DEG).filter(|&k| class[k] == 1)
+}
+
+/// The corner of triangle `p` whose angle is at least `angle` degrees (> 90),
+/// if any.
+fn apex_beyond(p: [[f32; 3]; 3], angle: f64) -> Option<usize> {
+    let cos_cap = angle.to_radians().cos();
     (0..3).find(|&k| {
         let (q, r, s) = (p[k], p[(k + 1) % 3], p[(k + 2) % 3]);
         let u = [0, 1, 2].map(|d| r[d] as f64 - q[d] as f64);
@@ -367,6 +400,21 @@ mod tests {
         // edge is non-manifold).
         let two = Slab::new(vec![[0, 1, 2], [1, 0, 3], [1, 0, 4]], vec![cap]);
         assert!(flips_of(&two).is_empty());
+    }
+
+    #[test]
+    fn a_corner_sliver_has_its_wide_angle_at_an_edge_vertex() {
+        // Corner at 0, edge vertices at 1 (the wide angle, ~153°) and 2.
+        let p = [[0.0, 0.0, 0.0], [2.0, 0.5, 0.0], [5.0, 0.0, 0.0]];
+        assert_eq!(corner_sliver_apex(p, [2, 1, 1]), Some(1));
+        // The wide angle at the corner itself: not a sliver along one chain.
+        assert_eq!(corner_sliver_apex(p, [1, 2, 1]), None);
+        // Three edge vertices, or two and a smooth one, are not corner slivers.
+        assert_eq!(corner_sliver_apex(p, [1, 1, 1]), None);
+        assert_eq!(corner_sliver_apex(p, [2, 1, 0]), None);
+        // A fair triangle (largest angle 90°) is none.
+        let fair = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 2.0, 0.0]];
+        assert_eq!(corner_sliver_apex(fair, [2, 1, 1]), None);
     }
 
     #[test]

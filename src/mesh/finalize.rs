@@ -16,7 +16,7 @@
 //! Output vertex ids are compact: a vertex merged away is dropped, and a kept
 //! vertex's output id is its id minus the number of merged ids below it.
 
-use super::caps::{cap_apex, chain_apex, edge_key, Cap, CapFlips, CapSlab};
+use super::caps::{cap_apex, chain_apex, corner_sliver_apex, edge_key, Cap, CapFlips, CapSlab};
 use super::pockets::{PocketSlab, Pockets, REMOVED};
 use super::resplit::{self, ResplitSlab, SplitQuad};
 use super::scratch::ScratchFile;
@@ -844,8 +844,8 @@ fn triangulate_one(
 }
 
 /// Files triangle `t` (corners of a quad) of slab `out` under its edges that
-/// join two sharp vertices, and as a cap if it is one (a cap proper, or a
-/// chain triangle of three edge vertices; `caps.rs`).
+/// join two sharp vertices, and as a cap if it is one (a cap proper, a corner
+/// sliver, or a chain triangle of three edge vertices; `caps.rs`).
 fn note_sharp_edges(
     t: &[usize; 3],
     pos: &[[f32; 3]; 4],
@@ -871,6 +871,8 @@ fn note_sharp_edges(
         if sharp((apex + 1) % 3) && sharp((apex + 2) % 3) {
             out.caps.push(Cap { tri: index, apex });
         }
+    } else if let Some(apex) = corner_sliver_apex(p, t.map(|k| class[k])) {
+        out.caps.push(Cap { tri: index, apex });
     } else if t.iter().all(|&k| class[k] == 1) {
         // Three edge vertices (class 1; a corner is 2): a chain triangle.
         out.caps.push(Cap {
