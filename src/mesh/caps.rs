@@ -52,6 +52,7 @@
 //! non-manifold), and neither triangle has been flipped before. Decisions are
 //! taken in write order, so they do not depend on the thread count.
 
+use super::finalize::vertex_set;
 use std::collections::{HashMap, HashSet};
 
 /// A triangle with an angle at least this large (degrees) is a cap.
@@ -264,7 +265,7 @@ impl CapFlips {
                 .iter()
                 .find(|s| s.z() == e.0)
                 .filter(|s| e.1 < s.len())
-                .is_some_and(|s| same_vertices(s.triangle(e.1), t))
+                .is_some_and(|s| vertex_set(s.triangle(e.1)).0 == vertex_set(t).0)
         };
         let others: Vec<(usize, usize)> = self
             .edges
@@ -294,14 +295,6 @@ impl CapFlips {
             new_partner: [x, b, s],
         })
     }
-}
-
-/// True if triangles `p` and `q` have the same three vertices, in any order.
-fn same_vertices(p: [u32; 3], q: [u32; 3]) -> bool {
-    let (mut p, mut q) = (p, q);
-    p.sort_unstable();
-    q.sort_unstable();
-    p == q
 }
 
 /// Which of the `wanted` edges some triangle of `slabs` already has.
