@@ -239,7 +239,7 @@ impl Extractor {
 
     /// The paper's method as published (`--paper`): planes extrapolated from
     /// their vertices, ScalarTest in index units, unweighted smooth points and
-    /// ranks, singular-value threshold 0.1, smooth vertices as far out as any
+    /// ranks, every plane of the neighbourhood, singular-value threshold 0.1, smooth vertices as far out as any
     /// (`smooth_far_dist` = `far_dist`), no corner completion and no repairs.
     /// Sets those options; later calls may change them again.
     pub fn paper(mut self) -> Self {
@@ -252,6 +252,7 @@ impl Extractor {
         p.position.rank_radius = 0.0;
         p.position.max_curvature_share = 0.0;
         p.position.min_sharp_planes = 0;
+        p.position.plane_reach = 0.0;
         p.select.corners.enabled = false;
         p.repairs = RepairParams {
             folds: false,

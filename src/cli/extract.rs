@@ -159,6 +159,12 @@ pub struct ExtractArgs {
     /// minimum, the paper).
     #[arg(long, default_value_t = PositionParams::default().min_sharp_planes)]
     pub min_sharp_planes: usize,
+    /// A gradient's plane counts only if it passes within this distance of the
+    /// cube's crossing centroid (smallest spacings): the far wall of a small hole,
+    /// the next parallel face beyond a narrow one, and far tangent planes of a
+    /// tightly curved face are left out; 0 = every plane (the paper).
+    #[arg(long, default_value_t = PositionParams::default().plane_reach)]
+    pub plane_reach: f64,
     #[command(flatten)]
     pub grad: GradArgs,
     /// Directory for temporary files (chunk store, edge table, .vtp/.stl spools)
@@ -326,6 +332,7 @@ pub(super) fn build_extractor(args: &ExtractArgs) -> Result<(Extractor, f32)> {
             rank_radius: args.rank_radius,
             max_curvature_share: args.max_curvature_share,
             min_sharp_planes: args.min_sharp_planes,
+            plane_reach: args.plane_reach,
             ..PositionParams::default()
         })
         .corner_completion(!args.no_corner_completion)

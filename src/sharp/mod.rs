@@ -312,6 +312,24 @@ pub struct PositionParams {
     /// edges beside a corner often have fewer — so it is left to the user
     /// whose parts are mostly curved.
     pub min_sharp_planes: usize,
+    /// A gradient's plane counts only if it passes within this distance of
+    /// the cube's crossing centroid x0 (smallest spacings); 0 = every plane in
+    /// the neighbourhood (the paper). The 8×8×8 neighbourhood reaches 3–4
+    /// voxels out: past the far wall of a small hole or a thin wall, across a
+    /// face narrower than the neighbourhood to the next parallel face (the
+    /// annulus of a stepped cylinder, a chamfer), and to tangent planes of a
+    /// tightly curved face that lie well off the surface at the cube. Those
+    /// planes pull the least-squares point off the feature and fold the
+    /// quads around it. The two faces of an edge pass through the feature,
+    /// within the blur's rounding of x0. Sweep (200 cases; seed 1 / seed
+    /// 20261223), 2 against off: total degree error 1058 → 1044 / 1190 →
+    /// 1151, degree error 0 in 25 → 26 of 49 / 25 → 27 of 46 isotropic and
+    /// 41 → 44 of 104 / 47 → 51 of 98 anisotropic sharp cases, folded
+    /// triangles 710 → 484 / 700 → 539, non-manifold edges 4 → 4 / 9 → 6,
+    /// corners matched 1134 → 1125 / 984 → 979, median covered length
+    /// 0.962 → 0.975 / 0.984 → 0.988; 1.5 gave fewer folds (320 on seed 1)
+    /// but lost 29 corners.
+    pub plane_reach: f64,
     /// Which gradients are used.
     pub gradient_set: GradientSet,
 }
@@ -328,6 +346,7 @@ impl Default for PositionParams {
             rank_radius: 2.0,
             max_curvature_share: 0.0,
             min_sharp_planes: 0,
+            plane_reach: 2.0,
             gradient_set: GradientSet::Extended,
         }
     }
@@ -352,6 +371,10 @@ impl PositionParams {
         if !(self.rank_radius.is_finite() && self.rank_radius >= 0.0) {
             let got = self.rank_radius.to_string();
             return bad("rank_radius", "a finite number ≥ 0", got);
+        }
+        if !(self.plane_reach.is_finite() && self.plane_reach >= 0.0) {
+            let got = self.plane_reach.to_string();
+            return bad("plane_reach", "a finite number ≥ 0", got);
         }
         if !(self.max_curvature_share.is_finite() && self.max_curvature_share >= 0.0) {
             let got = self.max_curvature_share.to_string();

@@ -219,14 +219,15 @@ impl Positioner {
         let corners = self.corner_values(samples, cube)?;
         let x0 = self.crossing_centroid_of(cube, &corners, &ALL_EDGES)?;
         let set = self.params.gradient_set;
+        let reach = self.plane_reach();
         let chosen = self
             .selector
             .select_with(samples, &self.grid, cube, self.iso, set, facts);
         // The dual contouring baseline keeps the paper's vertex planes: it is the
         // reference the comparison of paper Table 5 is made against.
-        let offset = match set {
-            GradientSet::CubeCorners => PlaneOffset::Vertex,
-            GradientSet::Extended => self.params.plane_offset,
+        let (offset, reach) = match set {
+            GradientSet::CubeCorners => (PlaneOffset::Vertex, f64::INFINITY),
+            GradientSet::Extended => (self.params.plane_offset, reach),
         };
         let weight = Proximity::new(&self.grid, self.params.smooth_radius);
         let rank_weight = Proximity::new(&self.grid, self.params.rank_radius);
@@ -234,12 +235,20 @@ impl Positioner {
             &self.grid,
             chosen,
             self.iso,
-            x0,
+            (x0, reach),
             offset,
             (weight, rank_weight),
             (self.params.max_curvature_share > 0.0).then_some(&mut self.normals),
         );
         Ok(self.solve(cube, x0, &planes))
+    }
+
+    /// [`PositionParams::plane_reach`] in world units (infinite when off).
+    fn plane_reach(&self) -> f64 {
+        match self.params.plane_reach {
+            r if r > 0.0 => r * self.grid.spacing.iter().copied().fold(f64::INFINITY, f64::min),
+            _ => f64::INFINITY,
+        }
     }
 
     /// x0 of cube `cube`: the centroid of the crossings of all its bipolar edges
@@ -557,7 +566,8 @@ impl Proximity {
 }
 
 impl Planes {
-    /// Sums the plane of every chosen gradient (paper Section 5).
+    /// Sums the plane of every chosen gradient (paper Section 5) that passes
+    /// within `reach` (world) of x0 ([`PositionParams::plane_reach`]).
     ///
     /// With [`PlaneOffset::Crossing`] the plane with normal g_v passes through
     /// the mean of the isovalue crossings on v's bipolar grid edges instead of
@@ -566,7 +576,7 @@ impl Planes {
         grid: &Grid,
         chosen: &[SelectedGradient],
         iso: f32,
-        x0: [f64; 3],
+        (x0, reach): ([f64; 3], f64),
         plane_offset: PlaneOffset,
         (proximity, rank_weight): (Option<Proximity>, Option<Proximity>),
         mut normals: Option<&mut Vec<PlaneSample>>,
@@ -598,6 +608,11 @@ impl Planes {
                     d = (0..3).map(|k| n[k] * (c[k] - x0[k])).sum();
                     anchor = [0, 1, 2].map(|k| c[k] - x0[k]);
                 }
+            }
+            // PositionParams::plane_reach: a plane that passes far from x0
+            // belongs to another face or sheet.
+            if d.abs() > reach {
+                continue;
             }
             add_outer(&mut p.ata, n, 1.0);
             for (b, ni) in p.atb.iter_mut().zip(n) {
