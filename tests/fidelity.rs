@@ -167,9 +167,9 @@ fn a_non_manifold_diagonal_is_split_the_other_way() {
         "u8",
     ];
     let non_manifold = |r: &Value| r["sharp_graph"]["mesh_edges"]["non_manifold_edges"].as_u64();
-    // The case was found before the edge checks; they stay off so it keeps
-    // the diagonal this test is about.
-    let off = ["--max-curvature-share", "0"];
+    // The case was found before the edge checks and the plane reach; they
+    // stay off so it keeps the diagonal this test is about.
+    let off = ["--max-curvature-share", "0", "--plane-reach", "0"];
     let kept = case_report(
         dir.path(),
         "pocket",
@@ -255,14 +255,21 @@ fn chain_triangles_along_an_edge_leave_no_three_cycle() {
         "--dtype",
         "f32",
     ];
-    let r = case_report(dir.path(), "tet", &synth, &[]);
+    // Found before `--plane-reach`; pinned off so the case keeps its chain
+    // triangles (with the reach this pose loses its acute corners instead).
+    let r = case_report(dir.path(), "tet", &synth, &["--plane-reach", "0"]);
     let g = &r["sharp_graph"];
     assert_eq!(g["truth"]["degree_error"], 0, "{g}");
     assert_eq!(g["degree"]["3"], 4, "{g}");
     assert_eq!(g["degree"]["gt3"], 0, "{g}");
     assert!(r["mesh"]["cap_flips"].as_u64().unwrap() > 0);
     // Without the flips (the paper has none), the cycles are there.
-    let off = case_report(dir.path(), "tet", &synth, &["--no-cap-flips"]);
+    let off = case_report(
+        dir.path(),
+        "tet",
+        &synth,
+        &["--plane-reach", "0", "--no-cap-flips"],
+    );
     assert!(
         off["sharp_graph"]["truth"]["degree_error"]
             .as_u64()
@@ -294,9 +301,50 @@ fn a_corner_sliver_leaves_no_three_cycle() {
         "--seed",
         "799976869",
     ];
-    let r = case_report(dir.path(), "block", &synth, &[]);
+    // Found before `--plane-reach`; pinned off so the case keeps its sliver.
+    let r = case_report(dir.path(), "block", &synth, &["--plane-reach", "0"]);
     let g = &r["sharp_graph"];
     assert_eq!(g["truth"]["degree_error"], 0, "{g}");
     assert_eq!(g["degree"]["3"], 16, "{g}");
     assert_eq!(g["degree"]["gt3"], 0, "{g}");
+}
+
+/// A stepped cylinder (the sweep's seed 1 case 9, f32, σ 0.83): its two
+/// annuli are 5.5 voxels wide, narrower than ScalarTest's 5×5×5 box reaches
+/// in the tangent plane, so the box keeps no gradient on them and their rims
+/// are lost (about half the edge length covered); the ball window
+/// (`--scalar-ball 2.5`) keeps them. Leaving out the planes that pass far
+/// from the cube (`--plane-reach`, on by default) folds fewer triangles.
+#[test]
+fn narrow_faces_keep_their_gradients_in_a_ball_window() {
+    let dir = tempfile::tempdir().unwrap();
+    let synth = [
+        "stack",
+        "--dims",
+        "64,64,64",
+        "--rotate",
+        "107.2775,5.8967,-169.083",
+        "--blur",
+        "0.826",
+        "--noise",
+        "0.0052",
+        "--seed",
+        "2790966",
+        "--dtype",
+        "f32",
+    ];
+    let covered = |t: &Value| t["edge_length_share"].as_f64().unwrap();
+    let folded = |t: &Value| t["surface"]["folded_triangles"].as_u64().unwrap();
+    let (boxed, params) = case(dir.path(), "stack", &synth, &[]);
+    assert_eq!(params["gradient"]["scalar_ball"], 0.0);
+    assert_eq!(params["position"]["plane_reach"], 2.0);
+    assert!(covered(&boxed) < 0.65, "{boxed}");
+    let (ball, params) = case(dir.path(), "stack", &synth, &["--scalar-ball", "2.5"]);
+    assert_eq!(params["gradient"]["scalar_ball"], 2.5);
+    assert!(covered(&ball) > 0.85, "{ball}");
+    let (all_planes, _) = case(dir.path(), "stack", &synth, &["--plane-reach", "0"]);
+    assert!(
+        folded(&boxed) < folded(&all_planes),
+        "{boxed} vs {all_planes}"
+    );
 }

@@ -19,9 +19,11 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 import sweep  # noqa: E402
 
-CONFIGS = [("defaults", []), ("paper", ["--paper"]), ("central", ["--gradient", "central"]),
-           ("mc", ["--method", "mc"])]
-LABELS = {"defaults": "crease (defaults)", "paper": "`--paper` (the published method)",
+BALL = ["--scalar-ball", "2.5", "--max-curvature-share", "0.5"]
+CONFIGS = [("defaults", []), ("ball", BALL), ("paper", ["--paper"]),
+           ("central", ["--gradient", "central"]), ("mc", ["--method", "mc"])]
+LABELS = {"defaults": "crease (defaults)",
+          "ball": "`--scalar-ball 2.5 --max-curvature-share 0.5`", "paper": "`--paper` (the published method)",
           "central": "`--gradient central` (no RELIABLEGRAD)", "mc": "`--method mc` (marching cubes)"}
 DATA = os.path.join(ROOT, "..", "shared", "data")
 
@@ -130,7 +132,7 @@ def main():
         print("| scan | method | sharp edges | degree 1 / 3 / >3 | non-manifold | fandisk: "
               "degree error, corners matched, covered, spurious, surface mean, folded |")
         print("| --- | --- | --- | --- | --- | --- |")
-        for label, opts in (("defaults", []), ("`--paper`", ["--paper"])):
+        for label, opts in (("defaults", []), ("ball window", BALL), ("`--paper`", ["--paper"])):
             for name, r in real_scans(binary, opts):
                 extra = (f"{r['error']}, {r['matched']}/{r['corners']}, {100 * r['covered']:.1f} %, "
                          f"{100 * r['spurious']:.1f} %, {r['surface']:.3f}, {r['folded']}"

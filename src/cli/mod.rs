@@ -260,6 +260,12 @@ pub struct GradArgs {
     /// the paper's grad-subgrid³ vertices, τ-space distances. Same on isotropic grids.
     #[arg(long, value_enum, default_value = "world")]
     pub scalar_window: ScalarWindowArg,
+    /// ScalarTest's window cut to a ball of this radius (smallest spacings): 2.5
+    /// keeps gradients on faces narrower than the box (steps, chamfers, rims) but
+    /// lets more through on small holes and noisy scans; 0 = the whole box (the
+    /// paper, the default). Best with --max-curvature-share 0.5 (docs/fidelity.md).
+    #[arg(long, default_value_t = 0.0)]
+    pub scalar_ball: f64,
 }
 
 /// `--scalar-window` values.
@@ -295,6 +301,7 @@ impl GradArgs {
                 GradientArg::Central => crate::grad::GradientMode::Central,
             },
             world_window: self.scalar_window == ScalarWindowArg::World,
+            scalar_ball: self.scalar_ball,
         };
         p.validate()?;
         Ok(p)

@@ -150,6 +150,7 @@ fn scalar_test_cost_per_call() {
             r: 2,
             radii: [2; 3],
             metric: None,
+            ball: None,
             simd,
         };
         let mut scratch = ScalarScratch::new(2);

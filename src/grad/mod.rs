@@ -130,6 +130,22 @@ pub struct GradParams {
     /// in index units as the paper states them (false, `--paper`). See
     /// [`GradParams::scalar_radii`]. The same on isotropic grids.
     pub world_window: bool,
+    /// ScalarTest's window cut to a ball of this radius (smallest spacings,
+    /// measured as the window's distances are); 0 = the whole box (the paper,
+    /// and the default). The box's far corners lie 2.8 voxels out in the
+    /// tangent plane, so a face narrower than about 6 voxels between two
+    /// edges (the annulus of a stepped cylinder, a chamfer, a flange's rim)
+    /// keeps no reliable gradient and its edges are lost. 2.5 keeps the axis
+    /// and face-diagonal offsets and drops the (2,2,1) and (2,2,2) corners.
+    /// Sweep (200 cases, seed 1 / 20261223), 2.5 with
+    /// `--max-curvature-share 0.5` against the defaults: degree error 0 in
+    /// 26 → 36 of 49 / 27 → 35 of 46 isotropic sharp cases, total degree
+    /// error 1044 → 877 / 1151 → 702, smooth controls clean 12 → 25 of 47 /
+    /// 10 → 37 of 56, fandisk 10 → 2; but small holes lose (drilled plates
+    /// 80 → 231), the engine gets 4 non-manifold edges (two sheets pinched on
+    /// one merged edge chain) and the tooth 131 → 248 sharp edges, so it is
+    /// not the default.
+    pub scalar_ball: f64,
 }
 
 impl Default for GradParams {
@@ -143,6 +159,7 @@ impl Default for GradParams {
             subgrid: 5,
             mode: GradientMode::Reliable,
             world_window: true,
+            scalar_ball: 0.0,
         }
     }
 }
@@ -160,6 +177,10 @@ impl GradParams {
             )))
         };
         let finite_nonneg = |x: f64| x.is_finite() && x >= 0.0;
+        if !finite_nonneg(self.scalar_ball) {
+            let got = self.scalar_ball.to_string();
+            return bad("scalar_ball", "a finite number ≥ 0", got);
+        }
         if !finite_nonneg(self.mag_threshold) {
             return bad(
                 "mag_threshold",

@@ -49,6 +49,9 @@ pub(crate) struct ScalarRule {
     /// Distance weights per axis (see [`super::GradParams::scalar_metric`]);
     /// `None`: τ-space distances, |g′|.
     pub metric: Option<[f64; 3]>,
+    /// The window cut to a ball of this radius, in the window's distance
+    /// units ([`super::GradParams::scalar_ball`]); `None`: the whole box.
+    pub ball: Option<f64>,
     /// Run the AVX2 build of the fast path; set only from `simd_available()`.
     pub simd: bool,
 }
@@ -227,6 +230,9 @@ pub(crate) fn scalar_test(
     rule: &ScalarRule,
     scratch: &mut ScalarScratch,
 ) -> bool {
+    if let Some(radius) = rule.ball {
+        return scalar_test_ball(block, site, g, n2, rule, radius);
+    }
     let probe = Probe::new(block, site, g, n2, rule);
     #[cfg(target_arch = "x86_64")]
     if rule.simd {
@@ -235,6 +241,40 @@ pub(crate) fn scalar_test(
         return unsafe { by_axis_avx2(&probe, scratch) };
     }
     by_axis(&probe, scratch)
+}
+
+/// ScalarTest over the offsets of the window that lie within `radius` of v
+/// ([`super::GradParams::scalar_ball`]), distances per axis divided by the
+/// rule's metric weights (world units over h_min). Every offset is visited:
+/// the column fast path assumes whole columns.
+fn scalar_test_ball(
+    block: Block,
+    site: Site,
+    g: [f64; 3],
+    n2: f64,
+    rule: &ScalarRule,
+    radius: f64,
+) -> bool {
+    let pr = Probe::new(block, site, g, n2, rule);
+    let w = rule.metric.unwrap_or([1.0; 3]);
+    let limit = radius * radius * (1.0 + 1e-12);
+    let [rx, ry, rz] = site.ranges;
+    for dz in rz.0..=rz.1 {
+        let z2 = (dz as f64 / w[2]).powi(2);
+        for dy in ry.0..=ry.1 {
+            let yz2 = z2 + (dy as f64 / w[1]).powi(2);
+            for dx in rx.0..=rx.1 {
+                if yz2 + (dx as f64 / w[0]).powi(2) > limit {
+                    continue;
+                }
+                let p = dx as f64 * g[0] + dy as f64 * g[1] + dz as f64 * g[2];
+                if !pr.ok(p, block.at(dz, site.base + dx + dy * block.row)) {
+                    return false;
+                }
+            }
+        }
+    }
+    true
 }
 
 /// [`by_axis`] compiled with AVX2 enabled.

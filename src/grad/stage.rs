@@ -58,6 +58,7 @@ impl Consts {
                 r: params.subgrid_radius(),
                 radii: params.scalar_radii(grid.spacing),
                 metric: params.scalar_metric(grid.spacing),
+                ball: (params.scalar_ball > 0.0).then_some(params.scalar_ball),
                 simd: super::simd_available(),
             },
             mode: params.mode,

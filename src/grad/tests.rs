@@ -311,6 +311,7 @@ fn scalar_rule(plane: f64, predict: f64) -> ScalarRule {
         r: 2,
         radii: [2; 3],
         metric: None,
+        ball: None,
         simd: false,
     }
 }
@@ -493,7 +494,7 @@ proptest! {
         let g = g.map(|c| ((c * 64.0).round() / 64.0) as f32 as f64);
         prop_assume!(g.iter().map(|c| c * c).sum::<f64>() > 0.1);
         let at = [at[0] % dims[0], at[1] % dims[1], at[2] % dims[2]];
-        single_bump(dims, g, at, bump, ScalarRule { plane, predict: 0.4, r, radii: [r; 3], metric: None, simd: false });
+        single_bump(dims, g, at, bump, ScalarRule { plane, predict: 0.4, r, radii: [r; 3], metric: None, ball: None, simd: false });
     }
 
     #[test]
@@ -516,6 +517,7 @@ proptest! {
             r,
             radii: p.scalar_radii(spacing),
             metric: p.scalar_metric(spacing),
+            ball: None,
             simd: false,
         };
         compare_fast_and_brute(dims, &values, g, rule);
@@ -705,4 +707,73 @@ fn bad_calls_are_errors_not_panics() {
     );
     let (g, _) = reliable_gradient_at(&inf, &grid, [3, 2, 2], &p).unwrap();
     assert_eq!(g, [0.0; 3]);
+}
+
+/// ScalarTest at vertex (i, j, k) of a whole-volume window with `rule`.
+fn scalar_at(
+    w: &SliceWindow<f32>,
+    dims: [usize; 3],
+    at: [usize; 3],
+    g: [f64; 3],
+    rule: &ScalarRule,
+) -> bool {
+    let sc = Scalars::new(w, dims, at[2], rule.r.max(2));
+    let n2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+    let mut scratch = ScalarScratch::new(rule.r);
+    scalar_test(
+        sc.block(),
+        sc.site(at[0], at[1], rule.radii),
+        g,
+        n2,
+        rule,
+        &mut scratch,
+    )
+}
+
+#[test]
+fn a_ball_window_skips_the_box_corners_and_nothing_else() {
+    // GradParams::scalar_ball: a ramp along x with one bad sample in the
+    // tangent plane of the centre vertex. At offset (0, 2, 2) (√8 ≈ 2.83 out)
+    // the box fails and the ball of radius 2.5 passes; at (0, 1, 2) (√5) both fail.
+    let dims = [9, 9, 9];
+    let grid = Grid::new(dims, [1.0; 3]);
+    let g = [1.0, 0.0, 0.0];
+    let box_rule = scalar_rule(0.5, 0.4);
+    let ball = ScalarRule {
+        ball: Some(2.5),
+        ..box_rule
+    };
+    for (bad, ball_passes) in [([4, 6, 6], true), ([4, 5, 6], false)] {
+        let w = window_of(&grid, |i, j, k| {
+            i as f32 + if [i, j, k] == bad { 3.0 } else { 0.0 }
+        });
+        assert!(
+            !scalar_at(&w, dims, [4, 4, 4], g, &box_rule),
+            "box with {bad:?}"
+        );
+        assert_eq!(
+            scalar_at(&w, dims, [4, 4, 4], g, &ball),
+            ball_passes,
+            "ball with {bad:?}"
+        );
+    }
+    // A ball that holds the whole box decides as the box does, everywhere.
+    let w = noisy(&grid, 11, 1.5);
+    let whole = ScalarRule {
+        ball: Some(10.0),
+        ..box_rule
+    };
+    for k in 0..9 {
+        for j in 0..9 {
+            for i in 0..9 {
+                let g = [1.0, 0.3 + 0.1 * j as f64, 0.2 * k as f64 - 0.7];
+                let at = [i, j, k];
+                assert_eq!(
+                    scalar_at(&w, dims, at, g, &whole),
+                    scalar_at(&w, dims, at, g, &box_rule),
+                    "{at:?}"
+                );
+            }
+        }
+    }
 }

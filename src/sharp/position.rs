@@ -246,7 +246,14 @@ impl Positioner {
     /// [`PositionParams::plane_reach`] in world units (infinite when off).
     fn plane_reach(&self) -> f64 {
         match self.params.plane_reach {
-            r if r > 0.0 => r * self.grid.spacing.iter().copied().fold(f64::INFINITY, f64::min),
+            r if r > 0.0 => {
+                r * self
+                    .grid
+                    .spacing
+                    .iter()
+                    .copied()
+                    .fold(f64::INFINITY, f64::min)
+            }
             _ => f64::INFINITY,
         }
     }
