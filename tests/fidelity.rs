@@ -168,13 +168,14 @@ fn a_non_manifold_diagonal_is_split_the_other_way() {
     ];
     let non_manifold = |r: &Value| r["sharp_graph"]["mesh_edges"]["non_manifold_edges"].as_u64();
     // The case was found before the edge checks and the plane reach; they
-    // stay off so it keeps the diagonal this test is about.
+    // stay off so it keeps the diagonal this test is about (and unpinching,
+    // which would mend the edge another way, is off in the run without).
     let off = ["--max-curvature-share", "0", "--plane-reach", "0"];
     let kept = case_report(
         dir.path(),
         "pocket",
         pocket,
-        &[&off[..], &["--no-resplits"]].concat(),
+        &[&off[..], &["--no-resplits", "--no-unpinch"]].concat(),
     );
     assert_eq!(kept["parameters"]["repairs"]["resplits"], false);
     assert_eq!(kept["mesh"]["resplits"], 0);
@@ -347,4 +348,41 @@ fn narrow_faces_keep_their_gradients_in_a_ball_window() {
         folded(&boxed) < folded(&all_planes),
         "{boxed} vs {all_planes}"
     );
+}
+
+/// A pocketed block (the sweep's seed 1 case 91, f32, σ 1.14): merging brings
+/// two sheets onto one edge chain, which then has four triangles. Unpinching
+/// (on by default) gives the second sheet its own copy of the merged vertex:
+/// the mesh is closed and manifold, one vertex more than without it.
+#[test]
+fn two_sheets_merged_onto_one_edge_are_unpinched() {
+    let dir = tempfile::tempdir().unwrap();
+    let synth = [
+        "pocket",
+        "--dims",
+        "64,64,64",
+        "--rotate",
+        "-140.0136,-46.1716,-152.2583",
+        "--blur",
+        "1.137",
+        "--noise",
+        "0.0054",
+        "--seed",
+        "651473804",
+        "--dtype",
+        "f32",
+    ];
+    let edges = |r: &Value| r["sharp_graph"]["mesh_edges"].clone();
+    let pinched = case_report(dir.path(), "pocket", &synth, &["--no-unpinch"]);
+    assert_eq!(pinched["parameters"]["repairs"]["unpinch"], false);
+    assert_eq!(pinched["mesh"]["unpinched"], 0);
+    assert!(edges(&pinched)["non_manifold_edges"].as_u64().unwrap() > 0);
+    let fixed = case_report(dir.path(), "pocket", &synth, &[]);
+    let copies = fixed["mesh"]["unpinched"].as_u64().unwrap();
+    assert!(copies > 0);
+    assert_eq!(edges(&fixed)["non_manifold_edges"], 0, "{}", edges(&fixed));
+    assert_eq!(edges(&fixed)["boundary_edges"], 0, "{}", edges(&fixed));
+    let vertices = |r: &Value| r["mesh"]["vertices"].as_u64().unwrap();
+    assert_eq!(vertices(&fixed), vertices(&pinched) + copies);
+    assert_eq!(fixed["mesh"]["triangles"], pinched["mesh"]["triangles"]);
 }

@@ -190,6 +190,7 @@ fn cube_roundtrips_through_ply() {
             cap_flips: 0,
             pockets_closed: 0,
             resplits: 0,
+            unpinched: 0,
         }
     );
     let (vs, ts) = read_ply(&path).unwrap();

@@ -254,12 +254,7 @@ impl Extractor {
         p.position.min_sharp_planes = 0;
         p.position.plane_reach = 0.0;
         p.select.corners.enabled = false;
-        p.repairs = RepairParams {
-            folds: false,
-            pockets: false,
-            cap_flips: false,
-            resplits: false,
-        };
+        p.repairs = RepairParams::NONE;
         self
     }
 

@@ -116,6 +116,10 @@ pub struct ExtractArgs {
     /// (default: split that quad along its other diagonal).
     #[arg(long)]
     pub no_resplits: bool,
+    /// Leave an edge where merging brought two sheets together (four triangles)
+    /// as it is (default: the second sheet gets its own copy of the merged vertex).
+    #[arg(long)]
+    pub no_unpinch: bool,
     /// The paper's method as published: planes extrapolated from their vertices
     /// (--plane-offset vertex), ScalarTest in index units (--scalar-window index),
     /// unweighted smooth points and ranks (--smooth-radius 0 --rank-radius 0), the
@@ -343,6 +347,7 @@ pub(super) fn build_extractor(args: &ExtractArgs) -> Result<(Extractor, f32)> {
             pockets: !args.no_pockets,
             cap_flips: !args.no_cap_flips,
             resplits: !args.no_resplits,
+            unpinch: !args.no_unpinch,
         })
         .threads(args.progress.threads())
         .progress_display(args.progress.mode());

@@ -20,6 +20,7 @@ use super::caps::{cap_apex, chain_apex, corner_sliver_apex, edge_key, Cap, CapFl
 use super::pockets::{PocketSlab, Pockets, REMOVED};
 use super::resplit::{self, ResplitSlab, SplitQuad};
 use super::scratch::ScratchFile;
+use super::unpinch::Unpincher;
 use super::{
     too_many_vertices, ChunkStore, MergeMap, MeshSink, QuadRecord, VertexRecord, MAX_VERTICES,
 };
@@ -104,6 +105,9 @@ pub struct FinalStats {
     /// Quads split along their other diagonal because merging made the first
     /// a non-manifold edge (see `resplit.rs`).
     pub resplits: u64,
+    /// Merged vertices given a copy for a second fan of triangles (two sheets
+    /// merged onto one edge; see `unpinch.rs`); each adds a vertex.
+    pub unpinched: u64,
 }
 
 /// How one quad splits into triangles, as corner indices 0..4 of the quad.
@@ -246,6 +250,9 @@ pub struct RepairParams {
     /// Split a quad along its other diagonal where merging made the first a
     /// non-manifold edge (`resplit.rs`).
     pub resplits: bool,
+    /// Give a merged vertex with two fans of triangles (two sheets merged
+    /// onto one edge) a copy for the second (`unpinch.rs`).
+    pub unpinch: bool,
 }
 
 impl Default for RepairParams {
@@ -255,6 +262,7 @@ impl Default for RepairParams {
             pockets: true,
             cap_flips: true,
             resplits: true,
+            unpinch: true,
         }
     }
 }
@@ -266,6 +274,7 @@ impl RepairParams {
         pockets: false,
         cap_flips: false,
         resplits: false,
+        unpinch: false,
     };
 }
 
@@ -292,9 +301,9 @@ pub(crate) fn finalize_on(
         vertices: n_out,
         ..FinalStats::default()
     };
-    triangulate_all(store, map, &mut tri, &mut stats, pool, repairs)?;
+    let copies = triangulate_all(store, map, &mut tri, &mut stats, pool, repairs)?;
     sink.begin(stats.vertices, stats.triangles)?;
-    write_vertices(store, map, sink)?;
+    write_vertices(store, map, &copies, sink)?;
     tri.replay(stats.triangles, sink)?;
     sink.finish()?;
     Ok(stats)
@@ -482,7 +491,9 @@ pub(super) fn vertex_set(t: [u32; 3]) -> ([u32; 3], bool) {
     (s, a < b)
 }
 
-/// Sweep 1: every slab's quads → compact triangles on the spool.
+/// Sweep 1: every slab's quads → compact triangles on the spool. Returns
+/// the vertices that unpinching copied (copy k has id `stats.vertices` before
+/// the call + k), and counts the copies in `stats.vertices`.
 fn triangulate_all(
     store: &dyn SlabRecords,
     map: &MergeMap,
@@ -490,7 +501,8 @@ fn triangulate_all(
     stats: &mut FinalStats,
     pool: Option<&rayon::ThreadPool>,
     repairs: RepairParams,
-) -> Result<()> {
+) -> Result<Vec<u32>> {
+    let n_out = stats.vertices;
     let mut window = VertexWindow::default();
     let n = store.n_slabs();
     let mut writer = BatchWriter {
@@ -503,6 +515,7 @@ fn triangulate_all(
         same: SameVertexTriangles::default(),
         caps: CapFlips::default(),
         pockets: Pockets::default(),
+        unpinch: repairs.unpinch.then(|| Unpincher::new(n_out, MAX_VERTICES)),
     };
     // Batch k + 1 is triangulated (in parallel) while batch k is filtered
     // and written: the same steps in the same order, overlapped.
@@ -533,7 +546,14 @@ fn triangulate_all(
     }
     writer.stats.cap_flips = writer.caps.count;
     writer.stats.pockets_closed = writer.pockets.count;
-    Ok(())
+    let Some(mut unpinch) = writer.unpinch.take() else {
+        return Ok(Vec::new());
+    };
+    let spool = &mut *writer.spool;
+    unpinch.finish(&mut |t| spool.push(t))?;
+    writer.stats.unpinched = unpinch.count();
+    writer.stats.vertices += unpinch.count();
+    Ok(unpinch.copies)
 }
 
 /// Triangulates the batch of slabs from `z0` into `parts` (in parallel when
@@ -575,6 +595,8 @@ struct BatchWriter<'a> {
     same: SameVertexTriangles,
     caps: CapFlips,
     pockets: Pockets,
+    /// The window written triangles pass through (`RepairParams::unpinch`).
+    unpinch: Option<Unpincher>,
 }
 
 impl BatchWriter<'_> {
@@ -619,7 +641,16 @@ impl BatchWriter<'_> {
                 break;
             };
             repairs.forget_before(part.z, &mut self.written);
-            write_slab_triangles(&part, repairs.same, self.spool, self.stats, folds)?;
+            let kept = slab_survivors(&part, repairs.same, self.stats, folds);
+            self.stats.triangles += kept.len() as u64;
+            let spool = &mut *self.spool;
+            match self.unpinch.as_mut() {
+                Some(u) => {
+                    let targets = part.target_corners.iter().map(|c| c.0);
+                    u.push(part.z, kept, targets, &mut |t| spool.push(t))?;
+                }
+                None => kept.into_iter().try_for_each(|t| spool.push(t))?,
+            }
             self.written.push_back(part);
         }
         Ok(())
@@ -748,14 +779,15 @@ impl Repairs<'_> {
     }
 }
 
-/// Filters slab `part`'s triangles in order and appends the survivors.
-fn write_slab_triangles(
+/// Filters slab `part`'s triangles in order; returns the survivors (and
+/// counts the others in `stats`).
+fn slab_survivors(
     part: &SlabTriangles,
     same: &mut SameVertexTriangles,
-    spool: &mut TriangleSpool,
     stats: &mut FinalStats,
     folds: bool,
-) -> Result<()> {
+) -> Vec<[u32; 3]> {
+    let mut kept = Vec::with_capacity(part.triangles.len());
     stats.degenerate_removed += part.degenerate;
     for (i, &(out, touches_target)) in part.triangles.iter().enumerate() {
         if out == REMOVED {
@@ -767,15 +799,12 @@ fn write_slab_triangles(
             Fate::Write
         };
         match fate {
-            Fate::Write => {
-                spool.push(out)?;
-                stats.triangles += 1;
-            }
+            Fate::Write => kept.push(out),
             Fate::Duplicate => stats.duplicate_removed += 1,
             Fate::Cancelled => stats.fold_removed += 1,
         }
     }
-    Ok(())
+    kept
 }
 
 /// Maps and splits slab z's quads (the window must hold slabs z ± WINDOW_REACH).
@@ -893,12 +922,23 @@ fn out_of_window(q: &QuadRecord, id: u64, z: usize) -> Error {
 }
 
 /// Sweep 2a: the vertices not merged away, in id order, with the merge map's
-/// class overrides. A flipped cap's apex keeps its MERGESHARP class: the
-/// class tells the geometry, never what a count needs (marking it sharp
-/// changed the sweep's degree error by 0.7 %).
-fn write_vertices(store: &dyn SlabRecords, map: &MergeMap, sink: &mut dyn MeshSink) -> Result<()> {
+/// class overrides, then a copy of each output vertex in `copies` (in that
+/// order; see `unpinch.rs`). A flipped cap's apex keeps its MERGESHARP
+/// class: the class tells the geometry, never what a count needs (marking it
+/// sharp changed the sweep's degree error by 0.7 %).
+fn write_vertices(
+    store: &dyn SlabRecords,
+    map: &MergeMap,
+    copies: &[u32],
+    sink: &mut dyn MeshSink,
+) -> Result<()> {
     let mut merged = map.sources().peekable();
     let mut overrides = map.overrides().peekable();
+    let mut wanted: Vec<(u32, usize)> = copies.iter().enumerate().map(|(k, &v)| (v, k)).collect();
+    wanted.sort_unstable();
+    let mut wanted = wanted.into_iter().peekable();
+    let mut copied = vec![None; copies.len()];
+    let mut out_id = 0u64;
     let mut buf = Vec::new();
     for z in 0..store.n_slabs() {
         store.read_vertices_into(z, &mut buf)?;
@@ -910,9 +950,19 @@ fn write_vertices(store: &dyn SlabRecords, map: &MergeMap, sink: &mut dyn MeshSi
                 None => v.class,
             };
             if merged.next_if_eq(&id).is_none() {
-                sink.vertex(map.moved_to(id).unwrap_or(v.pos), class)?;
+                let pos = map.moved_to(id).unwrap_or(v.pos);
+                sink.vertex(pos, class)?;
+                while let Some((_, k)) = wanted.next_if(|w| u64::from(w.0) == out_id) {
+                    copied[k] = Some((pos, class));
+                }
+                out_id += 1;
             }
         }
+    }
+    for c in copied {
+        let (pos, class) =
+            c.ok_or_else(|| Error::Other("internal: a vertex to copy was not written".into()))?;
+        sink.vertex(pos, class)?;
     }
     Ok(())
 }

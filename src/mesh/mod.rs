@@ -35,6 +35,7 @@ mod resplit;
 pub(crate) mod scratch;
 pub mod sharp_edges;
 pub mod stl;
+mod unpinch;
 pub mod vtp;
 
 pub use chunk::{ChunkStore, Slab};

@@ -184,6 +184,9 @@ pub struct MeshCounts {
     /// Quads split along their other diagonal where merging made the first a
     /// non-manifold edge.
     pub resplits: u64,
+    /// Merged vertices copied for a second fan of triangles (two sheets merged
+    /// onto one edge, which had four triangles).
+    pub unpinched: u64,
     /// Active cubes (cubes with a bipolar edge).
     pub active_cubes: u64,
     /// DMC vertices before merging.
@@ -548,6 +551,7 @@ fn final_pass(
     report.mesh.cap_flips = fin.cap_flips;
     report.mesh.pockets_closed = fin.pockets_closed;
     report.mesh.resplits = fin.resplits;
+    report.mesh.unpinched = fin.unpinched;
     report.mesh.sharp_edge_vertices = counting.edge;
     report.mesh.sharp_corner_vertices = counting.corner;
     report.timings_s.merge_write = t_fin.elapsed().as_secs_f64();
