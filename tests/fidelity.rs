@@ -8,6 +8,11 @@ use common::{run, run_for_report};
 use serde_json::Value;
 use std::path::Path;
 
+/// ScalarTest over the whole 5×5×5 box, without the curvature share (the
+/// defaults before session 10): the cases found then keep, with it, the
+/// phenomenon their test guards.
+const BOX: [&str; 4] = ["--scalar-ball", "0", "--max-curvature-share", "0"];
+
 /// Synthesises `synth` args into `dir`, extracts with `extra`, returns the
 /// report's `sharp_graph.truth` and `parameters`.
 fn case(dir: &Path, name: &str, synth: &[&str], extra: &[&str]) -> (Value, Value) {
@@ -170,7 +175,7 @@ fn a_non_manifold_diagonal_is_split_the_other_way() {
     // The case was found before the edge checks and the plane reach; they
     // stay off so it keeps the diagonal this test is about (and unpinching,
     // which would mend the edge another way, is off in the run without).
-    let off = ["--max-curvature-share", "0", "--plane-reach", "0"];
+    let off = [&BOX[..], &["--plane-reach", "0"]].concat();
     let kept = case_report(
         dir.path(),
         "pocket",
@@ -189,7 +194,7 @@ fn a_non_manifold_diagonal_is_split_the_other_way() {
 /// remove false edges that the singular values find on the torus's tightly
 /// curved tube — `--max-curvature-share 0.5` more than half of them, with
 /// `--min-sharp-planes 6` nearly all — and leave every edge and corner of the
-/// box.
+/// box (all with the box window, `--scalar-ball 0`, where the case was found).
 #[test]
 fn curved_faces_are_not_taken_for_edges() {
     let dir = tempfile::tempdir().unwrap();
@@ -213,16 +218,16 @@ fn curved_faces_are_not_taken_for_edges() {
         ]
     };
     let edges = |r: &Value| r["sharp_graph"]["edges"].as_u64().unwrap();
-    let torus_off = case_report(dir.path(), "torus", &scan("torus"), &[]);
+    let torus_off = case_report(dir.path(), "torus", &scan("torus"), &BOX);
     assert_eq!(
         torus_off["parameters"]["position"]["max_curvature_share"],
         0.0
     );
-    let share = ["--max-curvature-share", "0.5"];
+    let share = ["--scalar-ball", "0"];
     let torus = case_report(dir.path(), "torus", &scan("torus"), &share);
     let (on, off) = (edges(&torus), edges(&torus_off));
     assert!(on * 2 < off, "{on} vs {off}");
-    let strict = ["--max-curvature-share", "0.5", "--min-sharp-planes", "6"];
+    let strict = ["--scalar-ball", "0", "--min-sharp-planes", "6"];
     let torus_strict = case_report(dir.path(), "torus", &scan("torus"), &strict);
     assert!(edges(&torus_strict) <= 3, "{}", torus_strict["sharp_graph"]);
     for extra in [&share[..], &strict[..]] {
@@ -256,9 +261,11 @@ fn chain_triangles_along_an_edge_leave_no_three_cycle() {
         "--dtype",
         "f32",
     ];
-    // Found before `--plane-reach`; pinned off so the case keeps its chain
-    // triangles (with the reach this pose loses its acute corners instead).
-    let r = case_report(dir.path(), "tet", &synth, &["--plane-reach", "0"]);
+    // Found before `--plane-reach` and the ball window; pinned off so the case
+    // keeps its chain triangles (with the reach this pose loses its acute
+    // corners instead).
+    let pinned = [&BOX[..], &["--plane-reach", "0"]].concat();
+    let r = case_report(dir.path(), "tet", &synth, &pinned);
     let g = &r["sharp_graph"];
     assert_eq!(g["truth"]["degree_error"], 0, "{g}");
     assert_eq!(g["degree"]["3"], 4, "{g}");
@@ -269,7 +276,7 @@ fn chain_triangles_along_an_edge_leave_no_three_cycle() {
         dir.path(),
         "tet",
         &synth,
-        &["--plane-reach", "0", "--no-cap-flips"],
+        &[&pinned[..], &["--no-cap-flips"]].concat(),
     );
     assert!(
         off["sharp_graph"]["truth"]["degree_error"]
@@ -302,8 +309,10 @@ fn a_corner_sliver_leaves_no_three_cycle() {
         "--seed",
         "799976869",
     ];
-    // Found before `--plane-reach`; pinned off so the case keeps its sliver.
-    let r = case_report(dir.path(), "block", &synth, &["--plane-reach", "0"]);
+    // Found before `--plane-reach` and the ball window; pinned off so the case
+    // keeps its sliver.
+    let pinned = [&BOX[..], &["--plane-reach", "0"]].concat();
+    let r = case_report(dir.path(), "block", &synth, &pinned);
     let g = &r["sharp_graph"];
     assert_eq!(g["truth"]["degree_error"], 0, "{g}");
     assert_eq!(g["degree"]["3"], 16, "{g}");
@@ -314,7 +323,7 @@ fn a_corner_sliver_leaves_no_three_cycle() {
 /// annuli are 5.5 voxels wide, narrower than ScalarTest's 5×5×5 box reaches
 /// in the tangent plane, so the box keeps no gradient on them and their rims
 /// are lost (about half the edge length covered); the ball window
-/// (`--scalar-ball 2.5`) keeps them. Leaving out the planes that pass far
+/// (`--scalar-ball 2.5`, the default) keeps them. Leaving out the planes that pass far
 /// from the cube (`--plane-reach`, on by default) folds fewer triangles.
 #[test]
 fn narrow_faces_keep_their_gradients_in_a_ball_window() {
@@ -336,14 +345,15 @@ fn narrow_faces_keep_their_gradients_in_a_ball_window() {
     ];
     let covered = |t: &Value| t["edge_length_share"].as_f64().unwrap();
     let folded = |t: &Value| t["surface"]["folded_triangles"].as_u64().unwrap();
-    let (boxed, params) = case(dir.path(), "stack", &synth, &[]);
+    let (boxed, params) = case(dir.path(), "stack", &synth, &["--scalar-ball", "0"]);
     assert_eq!(params["gradient"]["scalar_ball"], 0.0);
     assert_eq!(params["position"]["plane_reach"], 2.0);
     assert!(covered(&boxed) < 0.65, "{boxed}");
-    let (ball, params) = case(dir.path(), "stack", &synth, &["--scalar-ball", "2.5"]);
+    let (ball, params) = case(dir.path(), "stack", &synth, &[]);
     assert_eq!(params["gradient"]["scalar_ball"], 2.5);
     assert!(covered(&ball) > 0.85, "{ball}");
-    let (all_planes, _) = case(dir.path(), "stack", &synth, &["--plane-reach", "0"]);
+    let all = ["--scalar-ball", "0", "--plane-reach", "0"];
+    let (all_planes, _) = case(dir.path(), "stack", &synth, &all);
     assert!(
         folded(&boxed) < folded(&all_planes),
         "{boxed} vs {all_planes}"
@@ -373,11 +383,13 @@ fn two_sheets_merged_onto_one_edge_are_unpinched() {
         "f32",
     ];
     let edges = |r: &Value| r["sharp_graph"]["mesh_edges"].clone();
-    let pinched = case_report(dir.path(), "pocket", &synth, &["--no-unpinch"]);
+    // Found with the box window, pinned so the case keeps its pinch.
+    let no_unpinch = [&BOX[..], &["--no-unpinch"]].concat();
+    let pinched = case_report(dir.path(), "pocket", &synth, &no_unpinch);
     assert_eq!(pinched["parameters"]["repairs"]["unpinch"], false);
     assert_eq!(pinched["mesh"]["unpinched"], 0);
     assert!(edges(&pinched)["non_manifold_edges"].as_u64().unwrap() > 0);
-    let fixed = case_report(dir.path(), "pocket", &synth, &[]);
+    let fixed = case_report(dir.path(), "pocket", &synth, &BOX);
     let copies = fixed["mesh"]["unpinched"].as_u64().unwrap();
     assert!(copies > 0);
     assert_eq!(edges(&fixed)["non_manifold_edges"], 0, "{}", edges(&fixed));

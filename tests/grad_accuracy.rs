@@ -642,13 +642,15 @@ fn reference_reliable(c: &Computed, idx: [usize; 3]) -> Option<bool> {
     Some(true)
 }
 
-/// RELIABLEGRAD as the paper defines it (ScalarTest window in index units):
-/// these accuracy tests measure the paper's method; the world window of
-/// anisotropic grids keeps more gradients (1.3 % of them more than 5° off on
-/// the flange at 1,1,1.5) and is judged by the mesh instead (tests/fidelity.rs).
+/// RELIABLEGRAD as the paper defines it (ScalarTest over the whole box, in
+/// index units): these accuracy tests measure the paper's method. The
+/// defaults' world window and ball keep more gradients (the world window 1.3 %
+/// of them more than 5° off on the flange at 1,1,1.5) and are judged by the
+/// mesh instead (tests/fidelity.rs).
 fn paper_params() -> GradParams {
     GradParams {
         world_window: false,
+        scalar_ball: 0.0,
         ..GradParams::default()
     }
 }

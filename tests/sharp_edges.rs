@@ -679,10 +679,12 @@ fn extract_refuses_a_bad_edges_path_before_working() {
     assert!(!mesh.exists());
 }
 
-/// A box at 45°,45° points four corners along ±y: there RELIABLEGRAD leaves no
-/// gradient in the corner cubes' 8×8×8 subgrids, no cube is classed corner and
-/// the three edge chains stop short. Corner completion puts a corner where
-/// their lines meet; without it those four corners are missing.
+/// A box at 45°,45° points four corners along ±y: there RELIABLEGRAD over the
+/// whole 5×5×5 box (`--scalar-ball 0`) leaves no gradient in the corner cubes'
+/// 8×8×8 subgrids, no cube is classed corner and the three edge chains stop
+/// short. Corner completion puts a corner where their lines meet; without it
+/// those four corners are missing. The default ball window keeps gradients
+/// there, and all eight corners are cubes classed corner.
 #[test]
 fn corner_completion_finds_the_corners_no_cube_classed() {
     let dir = tempfile::tempdir().unwrap();
@@ -706,6 +708,11 @@ fn corner_completion_finds_the_corners_no_cube_classed() {
         report_of(Path::new(&report))
     };
     let r = extract(&[]);
+    assert_eq!(r["selection"]["completed_corners"], 0, "{}", r["selection"]);
+    assert_eq!(r["sharp_graph"]["degree"]["3"], 8, "{}", r["sharp_graph"]);
+    assert_eq!(r["sharp_graph"]["degree_error"], 0);
+    let boxed = ["--scalar-ball", "0", "--max-curvature-share", "0"];
+    let r = extract(&boxed);
     let s = &r["sharp_graph"];
     assert_eq!(r["selection"]["completed_corners"], 4, "{}", r["selection"]);
     assert_eq!(s["degree"]["3"], 8, "{s}");
@@ -715,7 +722,7 @@ fn corner_completion_finds_the_corners_no_cube_classed() {
         t["corner_distance_max_voxels"].as_f64().unwrap() < 0.5,
         "{t}"
     );
-    let r = extract(&["--no-corner-completion"]);
+    let r = extract(&[&boxed[..], &["--no-corner-completion"]].concat());
     assert_eq!(r["selection"]["completed_corners"], 0);
     assert!(r["sharp_graph"]["degree"]["3"].as_u64().unwrap() < 8);
 }

@@ -19,11 +19,11 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 import sweep  # noqa: E402
 
-BALL = ["--scalar-ball", "2.5", "--max-curvature-share", "0.5"]
-CONFIGS = [("defaults", []), ("ball", BALL), ("paper", ["--paper"]),
+BOX = ["--scalar-ball", "0", "--max-curvature-share", "0"]
+CONFIGS = [("defaults", []), ("box", BOX), ("paper", ["--paper"]),
            ("central", ["--gradient", "central"]), ("mc", ["--method", "mc"])]
 LABELS = {"defaults": "crease (defaults)",
-          "ball": "`--scalar-ball 2.5 --max-curvature-share 0.5`", "paper": "`--paper` (the published method)",
+          "box": "`--scalar-ball 0 --max-curvature-share 0` (box window)", "paper": "`--paper` (the published method)",
           "central": "`--gradient central` (no RELIABLEGRAD)", "mc": "`--method mc` (marching cubes)"}
 DATA = os.path.join(ROOT, "..", "shared", "data")
 
@@ -132,7 +132,7 @@ def main():
         print("| scan | method | sharp edges | degree 1 / 3 / >3 | non-manifold | fandisk: "
               "degree error, corners matched, covered, spurious, surface mean, folded |")
         print("| --- | --- | --- | --- | --- | --- |")
-        for label, opts in (("defaults", []), ("ball window", BALL), ("`--paper`", ["--paper"])):
+        for label, opts in (("defaults", []), ("box window", BOX), ("`--paper`", ["--paper"])):
             for name, r in real_scans(binary, opts):
                 extra = (f"{r['error']}, {r['matched']}/{r['corners']}, {100 * r['covered']:.1f} %, "
                          f"{100 * r['spurious']:.1f} %, {r['surface']:.3f}, {r['folded']}"

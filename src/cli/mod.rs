@@ -261,10 +261,10 @@ pub struct GradArgs {
     #[arg(long, value_enum, default_value = "world")]
     pub scalar_window: ScalarWindowArg,
     /// ScalarTest's window cut to a ball of this radius (smallest spacings): 2.5
-    /// keeps gradients on faces narrower than the box (steps, chamfers, rims) but
-    /// lets more through on small holes and noisy scans; 0 = the whole box (the
-    /// paper, the default). Best with --max-curvature-share 0.5 (docs/fidelity.md).
-    #[arg(long, default_value_t = 0.0)]
+    /// keeps gradients on faces narrower than the box (steps, chamfers, rims); 0 =
+    /// the whole box (the paper), better for drilled holes of a few voxels' radius
+    /// at coarse z (with --max-curvature-share 0; docs/fidelity.md item 13).
+    #[arg(long, default_value_t = crate::grad::GradParams::default().scalar_ball)]
     pub scalar_ball: f64,
 }
 

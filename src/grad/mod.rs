@@ -104,7 +104,10 @@ pub enum GradientMode {
     Central,
 }
 
-/// The tunables of RELIABLEGRAD; [`Default`] gives the paper's Section 8 values.
+/// The tunables of RELIABLEGRAD; [`Default`] gives the paper's Section 8
+/// values, but for ScalarTest's window: of the same world extent on every
+/// axis ([`GradParams::world_window`]) and cut to a ball
+/// ([`GradParams::scalar_ball`]); `Extractor::paper` restores both.
 ///
 /// All distances are in unit-grid (τ-space) units, i.e. voxel edges; the
 /// magnitude threshold is in data units per voxel edge (see the module docs).
@@ -132,19 +135,22 @@ pub struct GradParams {
     pub world_window: bool,
     /// ScalarTest's window cut to a ball of this radius (smallest spacings,
     /// measured as the window's distances are); 0 = the whole box (the paper,
-    /// and the default). The box's far corners lie 2.8 voxels out in the
+    /// `--paper`); 2.5 by default. The box's far corners lie 2.8 voxels out in the
     /// tangent plane, so a face narrower than about 6 voxels between two
     /// edges (the annulus of a stepped cylinder, a chamfer, a flange's rim)
     /// keeps no reliable gradient and its edges are lost. 2.5 keeps the axis
     /// and face-diagonal offsets and drops the (2,2,1) and (2,2,2) corners.
-    /// Sweep (200 cases, seed 1 / 20261223), 2.5 with
-    /// `--max-curvature-share 0.5` against the defaults: degree error 0 in
-    /// 26 → 36 of 49 / 27 → 35 of 46 isotropic sharp cases, total degree
-    /// error 1044 → 877 / 1151 → 702, smooth controls clean 12 → 25 of 47 /
-    /// 10 → 37 of 56, fandisk 10 → 2; but small holes lose (drilled plates
-    /// 80 → 231), the engine gets 4 non-manifold edges (two sheets pinched on
-    /// one merged edge chain) and the tooth 131 → 248 sharp edges, so it is
-    /// not the default.
+    /// Sweep (200 cases, seed 1 / 20261223 / 20261225), 2.5 with the
+    /// curvature share 0.5 against the box without it: degree error 0 in
+    /// 26 → 36 of 49 / 27 → 35 of 46 / 21 → 26 of 49 isotropic sharp cases,
+    /// total degree error 1040 → 877 / 1150 → 702 / 1015 → 807, smooth
+    /// controls clean 12 → 25 of 47 / 10 → 37 of 56 / 13 → 24 of 37, no
+    /// non-manifold edge either way (with unpinching), fandisk's degree error
+    /// 10 → 2. Costs: small drilled holes at spacing 1,1,1.5 (their walls'
+    /// gradients pass and the neighbourhood mixes both walls), and the
+    /// tooth's grooves come out as longer chains (160 → 248 sharp edges).
+    /// Radius 2.83 (drops only the (2,2,·) corners): 972 on seed 1, 7
+    /// non-manifold edges before unpinching; 2.0 / 2.3 lose corners.
     pub scalar_ball: f64,
 }
 
@@ -159,7 +165,7 @@ impl Default for GradParams {
             subgrid: 5,
             mode: GradientMode::Reliable,
             world_window: true,
-            scalar_ball: 0.0,
+            scalar_ball: 2.5,
         }
     }
 }

@@ -289,7 +289,11 @@ pub struct PositionParams {
     /// this share of the normals' turn across it ([`clusters::curvature_share`]):
     /// across a curved face the normal turns steadily with the position (share
     /// ≈ 1), across an edge it jumps between flat faces (≈ 0). 0 = off (the
-    /// paper, and the default for now). Fresh sweep (200 cases, seed
+    /// paper); 0.5 by default, with ScalarTest's ball window
+    /// ([`crate::grad::GradParams::scalar_ball`]), which leaves enough
+    /// gradients on curved faces for the profile to tell (with the box
+    /// window alone it changed nothing: 1058 → 1059 on seed 1). With the box
+    /// window (session 7): fresh sweep (200 cases, seed
     /// 20261221), 0.5 against 0: total degree error 1090 → 924, degree error
     /// 0 in 70 → 68 of 160 cases with sharp features, spurious edge length
     /// 1.9 → 1.4 %, smooth controls clean 10 → 14 of 40, corners matched
@@ -297,7 +301,8 @@ pub struct PositionParams {
     /// edges. But the engine loses a fifth of its sharp edges (3437 → 2780,
     /// degree-1 ends 640 → 699) and gains a non-manifold edge: the rims of
     /// its small bores, whose walls curve within the neighbourhood, are
-    /// demoted with the curved faces. Off until that is told apart.
+    /// demoted with the curved faces (with the ball window: 2892 edges, 675
+    /// degree-1 ends, manifold).
     /// (Development, seed 1, 120 cases: 0.4 / 0.5 / 0.6 with
     /// `min_sharp_planes` 6 gave total degree error 609 / 534 / 580, 723 off.)
     pub max_curvature_share: f64,
@@ -344,7 +349,7 @@ impl Default for PositionParams {
             plane_offset: PlaneOffset::Crossing,
             smooth_radius: 1.5,
             rank_radius: 2.0,
-            max_curvature_share: 0.0,
+            max_curvature_share: 0.5,
             min_sharp_planes: 0,
             plane_reach: 2.0,
             gradient_set: GradientSet::Extended,
