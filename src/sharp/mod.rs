@@ -301,7 +301,7 @@ pub struct PositionParams {
     /// edges. But the engine loses a fifth of its sharp edges (3437 → 2780,
     /// degree-1 ends 640 → 699) and gains a non-manifold edge: the rims of
     /// its small bores, whose walls curve within the neighbourhood, are
-    /// demoted with the curved faces (with the ball window: 2892 edges, 675
+    /// demoted with the curved faces (with the ball window: 2888 edges, 675
     /// degree-1 ends, manifold).
     /// (Development, seed 1, 120 cases: 0.4 / 0.5 / 0.6 with
     /// `min_sharp_planes` 6 gave total degree error 609 / 534 / 580, 723 off.)

@@ -55,6 +55,7 @@ pub use write::{check_edges_path, write_edges, EdgeFormat, EDGE_EXTENSIONS};
 use super::{MeshSink, PlyReader, MAX_VERTICES};
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
 use std::io::BufRead;
 use std::path::PathBuf;
 use table::{HalfEdge, HalfEdgeTable, FLAG_FORWARD, FLAG_NORMAL, NORMAL_BYTES, PLAIN_BYTES};
@@ -895,10 +896,7 @@ fn build_graph(
             *v = ids.binary_search(v).map(|k| k as u32).unwrap_or(0);
         }
     }
-    if params.cut_triangles {
-        cut_triangle_shortcuts(&mut edges, &positions);
-    }
-    Ok(SharpGraph {
+    let mut g = SharpGraph {
         sharp_angle_deg: params.sharp_angle_deg,
         selective: params.selective,
         cut_triangles: params.cut_triangles,
@@ -907,7 +905,55 @@ fn build_graph(
         source_ids: ids,
         edges,
         mesh,
-    })
+    };
+    merge_coincident(&mut g);
+    if params.cut_triangles {
+        cut_triangle_shortcuts(&mut g.edges, &g.positions);
+    }
+    Ok(g)
+}
+
+/// Makes graph vertices at one position (bit for bit) one vertex: the copies
+/// that unpinching gives a second sheet (`mesh::unpinch`) stand where their
+/// source stands, and the feature through them is one line, not two. The
+/// first vertex (lowest mesh id) stays; edges are renamed, and those that
+/// became loops or repeats dropped.
+fn merge_coincident(g: &mut SharpGraph) {
+    let mut first: HashMap<[u32; 3], u32> = HashMap::new();
+    let mut to: Vec<u32> = Vec::with_capacity(g.positions.len());
+    for (k, p) in g.positions.iter().enumerate() {
+        let key = p.map(f32::to_bits);
+        to.push(*first.entry(key).or_insert(k as u32));
+    }
+    if first.len() == g.positions.len() {
+        return;
+    }
+    let mut rank = vec![0u32; to.len()];
+    let mut kept = 0u32;
+    for k in 0..to.len() {
+        if to[k] == k as u32 {
+            rank[k] = kept;
+            kept += 1;
+        }
+    }
+    let keep = |k: usize| to[k] == k as u32;
+    let new_of = |k: u32| rank[to[k as usize] as usize];
+    g.edges = g
+        .edges
+        .iter()
+        .filter_map(|e| {
+            let (a, b) = (new_of(e[0]), new_of(e[1]));
+            (a != b).then(|| [a.min(b), a.max(b)])
+        })
+        .collect();
+    g.edges.sort_unstable();
+    g.edges.dedup();
+    let mut k = 0;
+    g.positions.retain(|_| (keep(k), k += 1).0);
+    let mut k = 0;
+    g.classes.retain(|_| (keep(k), k += 1).0);
+    let mut k = 0;
+    g.source_ids.retain(|_| (keep(k), k += 1).0);
 }
 
 #[cfg(test)]
@@ -998,6 +1044,33 @@ mod tests {
             ..SharpEdgeParams::default()
         };
         assert!(matches!(SharpEdgeFinder::new(bad), Err(Error::Usage(_))));
+    }
+
+    #[test]
+    fn coincident_vertices_are_one_graph_vertex() {
+        // A chain 0–1–2 and a copy 3 of vertex 1 (unpinching) with edge 0–3:
+        // the copy folds into 1, the repeated edge 0–1 goes, degrees 1, 2, 1.
+        let p = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+        ];
+        let mut g = SharpGraph {
+            sharp_angle_deg: 140.0,
+            selective: true,
+            cut_triangles: false,
+            positions: p.to_vec(),
+            classes: vec![1; 4],
+            source_ids: vec![10, 11, 12, 13],
+            edges: vec![[0, 1], [0, 3], [1, 2]],
+            mesh: MeshEdgeStats::default(),
+        };
+        merge_coincident(&mut g);
+        assert_eq!(g.positions.len(), 3);
+        assert_eq!(g.source_ids, vec![10, 11, 12]);
+        assert_eq!(g.edges, vec![[0, 1], [1, 2]]);
+        assert_eq!(g.vertex_degrees(), vec![1, 2, 1]);
     }
 
     #[test]
