@@ -122,7 +122,12 @@ impl Unpincher {
                 if let Some(f) = self.fans.get_mut(&v) {
                     f.retain(|p| p.0 != z);
                     if f.is_empty() {
+                        // Its last triangle left: it cannot come back (its
+                        // triangles span at most FAN_REACH + 1 slabs), so the
+                        // window's state stays bounded by the window.
                         self.fans.remove(&v);
+                        self.targets.remove(&v);
+                        self.examined.remove(&v);
                     }
                 }
             }

@@ -153,6 +153,9 @@ pub struct Positioner {
     /// Scratch of the cluster tests.
     profile: Vec<ProfileSample>,
     sorted: Vec<(f64, f64, f64)>,
+    /// [`PositionParams::plane_reach`] in world units (infinite when off),
+    /// fixed with the grid.
+    reach: f64,
 }
 
 impl Positioner {
@@ -171,10 +174,16 @@ impl Positioner {
                 grid.spacing, grid.origin
             )));
         }
+        let hmin = grid.spacing.iter().copied().fold(f64::INFINITY, f64::min);
+        let reach = match params.plane_reach {
+            r if r > 0.0 => r * hmin,
+            _ => f64::INFINITY,
+        };
         Ok(Positioner {
             grid,
             iso,
             params,
+            reach,
             selector: GradientSelector::new(params.merge_subgrid)?,
             normals: Vec::new(),
             profile: Vec::new(),
@@ -219,7 +228,6 @@ impl Positioner {
         let corners = self.corner_values(samples, cube)?;
         let x0 = self.crossing_centroid_of(cube, &corners, &ALL_EDGES)?;
         let set = self.params.gradient_set;
-        let reach = self.plane_reach();
         let chosen = self
             .selector
             .select_with(samples, &self.grid, cube, self.iso, set, facts);
@@ -227,7 +235,7 @@ impl Positioner {
         // reference the comparison of paper Table 5 is made against.
         let (offset, reach) = match set {
             GradientSet::CubeCorners => (PlaneOffset::Vertex, f64::INFINITY),
-            GradientSet::Extended => (self.params.plane_offset, reach),
+            GradientSet::Extended => (self.params.plane_offset, self.reach),
         };
         let weight = Proximity::new(&self.grid, self.params.smooth_radius);
         let rank_weight = Proximity::new(&self.grid, self.params.rank_radius);
@@ -241,21 +249,6 @@ impl Positioner {
             (self.params.max_curvature_share > 0.0).then_some(&mut self.normals),
         );
         Ok(self.solve(cube, x0, &planes))
-    }
-
-    /// [`PositionParams::plane_reach`] in world units (infinite when off).
-    fn plane_reach(&self) -> f64 {
-        match self.params.plane_reach {
-            r if r > 0.0 => {
-                r * self
-                    .grid
-                    .spacing
-                    .iter()
-                    .copied()
-                    .fold(f64::INFINITY, f64::min)
-            }
-            _ => f64::INFINITY,
-        }
     }
 
     /// x0 of cube `cube`: the centroid of the crossings of all its bipolar edges

@@ -928,15 +928,11 @@ fn merge_coincident(g: &mut SharpGraph) {
     if first.len() == g.positions.len() {
         return;
     }
+    let kept: Vec<usize> = (0..to.len()).filter(|&k| to[k] == k as u32).collect();
     let mut rank = vec![0u32; to.len()];
-    let mut kept = 0u32;
-    for k in 0..to.len() {
-        if to[k] == k as u32 {
-            rank[k] = kept;
-            kept += 1;
-        }
+    for (r, &k) in kept.iter().enumerate() {
+        rank[k] = r as u32;
     }
-    let keep = |k: usize| to[k] == k as u32;
     let new_of = |k: u32| rank[to[k as usize] as usize];
     g.edges = g
         .edges
@@ -948,12 +944,9 @@ fn merge_coincident(g: &mut SharpGraph) {
         .collect();
     g.edges.sort_unstable();
     g.edges.dedup();
-    let mut k = 0;
-    g.positions.retain(|_| (keep(k), k += 1).0);
-    let mut k = 0;
-    g.classes.retain(|_| (keep(k), k += 1).0);
-    let mut k = 0;
-    g.source_ids.retain(|_| (keep(k), k += 1).0);
+    g.positions = kept.iter().map(|&k| g.positions[k]).collect();
+    g.classes = kept.iter().map(|&k| g.classes[k]).collect();
+    g.source_ids = kept.iter().map(|&k| g.source_ids[k]).collect();
 }
 
 #[cfg(test)]
