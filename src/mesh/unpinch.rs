@@ -8,7 +8,10 @@
 //! second fan gets its own copy of the vertex (a new id after every other
 //! vertex, at the same position and with the same class), so each sheet keeps
 //! its own edge and the mesh is manifold along it; the other end of the edge
-//! stays one vertex, shared by the two sheets.
+//! stays one vertex, shared by the two sheets. The same holds for more fans
+//! (three sheets, or two pinched edges at one vertex) and for fans that share
+//! no edge at all (two sheets touching at the vertex): every fan after the
+//! first gets a copy.
 //!
 //! Streaming: the written triangles of each slab pass through a window of
 //! slabs before they reach the spool. A merge target's triangles lie within
@@ -221,57 +224,63 @@ fn wedge(t: &[u32; 3], v: u32, place: Place) -> Option<Wedge> {
     })
 }
 
-/// The wedges of a pinched vertex's second fan, if it has exactly two that
-/// meet on one edge: a neighbour b with two wedges leaving and two arriving,
-/// every other neighbour with one of each, and the walks from b's two leaving
-/// wedges returning to b as two disjoint cycles covering all wedges. The
-/// second fan is the cycle whose first triangle comes later (so the fan met
-/// first keeps the vertex). `None` for anything else: a manifold vertex, a
-/// boundary, or a pinch of another shape (left as it is).
+/// The wedges of a pinched vertex's last fan, if it has more than one: the
+/// wedges split into fans (see [`fans`]), and the fan whose first triangle
+/// comes latest moves to a copy (so the fan met first keeps the vertex; with
+/// more fans, each call takes one more off). `None` for a manifold vertex (one
+/// fan) and for a vertex whose wedges do not close into fans (a boundary).
 fn second_fan(wedges: &[Wedge]) -> Option<Vec<usize>> {
+    let fans = fans(wedges)?;
+    if fans.len() < 2 {
+        return None;
+    }
+    let start = |c: &Vec<usize>| c.iter().map(|&k| wedges[k].place).min();
+    fans.into_iter().max_by_key(start)
+}
+
+/// The wedges around a vertex split into fans: cycles of wedges, each joined
+/// to the next across a shared edge, that pass each neighbour once. Two
+/// sheets merged onto one edge give two fans meeting on that edge's far end;
+/// two sheets touching at the vertex only, two fans with no neighbour in
+/// common. Walks from the first unused wedge along unused wedges (the first
+/// leaving a neighbour) until a neighbour repeats, and cuts the cycle off
+/// there, so the split is the same for the same triangles. `None` unless
+/// every neighbour has as many wedges arriving as leaving (else the vertex
+/// lies on a boundary).
+fn fans(wedges: &[Wedge]) -> Option<Vec<Vec<usize>>> {
     let mut leaving: HashMap<u32, Vec<usize>> = HashMap::new();
-    let mut arriving: HashMap<u32, usize> = HashMap::new();
+    let mut balance: HashMap<u32, i64> = HashMap::new();
     for (k, w) in wedges.iter().enumerate() {
         leaving.entry(w.from).or_default().push(k);
-        *arriving.entry(w.to).or_default() += 1;
+        *balance.entry(w.from).or_default() += 1;
+        *balance.entry(w.to).or_default() -= 1;
     }
-    let pinch = leaving
-        .iter()
-        .filter(|(v, l)| l.len() == 2 && arriving.get(v) == Some(&2))
-        .map(|(&v, _)| v)
-        .min()?;
-    let others_plain = leaving
-        .iter()
-        .all(|(v, l)| *v == pinch || (l.len() == 1 && arriving.get(v) == Some(&1)));
-    if !others_plain || arriving.len() != leaving.len() {
+    if balance.values().any(|&b| b != 0) {
         return None;
     }
-    let walk = |start: usize| -> Option<Vec<usize>> {
-        let mut cycle = vec![start];
-        let mut at = wedges[start].to;
-        while at != pinch {
-            let &[next] = leaving.get(&at)?.as_slice() else {
-                return None;
-            };
-            if cycle.contains(&next) || cycle.len() > wedges.len() {
-                return None;
+    let mut used = vec![false; wedges.len()];
+    let mut fans = Vec::new();
+    while let Some(first) = (0..wedges.len()).find(|&k| !used[k]) {
+        let mut path = vec![first];
+        let mut neighbours = vec![wedges[first].from];
+        loop {
+            let at = wedges[path[path.len() - 1]].to;
+            if let Some(i) = neighbours.iter().position(|&v| v == at) {
+                let fan = path.split_off(i);
+                for &k in &fan {
+                    used[k] = true;
+                }
+                fans.push(fan);
+                break;
             }
-            cycle.push(next);
-            at = wedges[next].to;
+            // `at` is not on the path, so none of its leaving wedges is; with
+            // arrivals and departures balanced one of them is still unused.
+            let next = leaving.get(&at)?.iter().copied().find(|&k| !used[k])?;
+            path.push(next);
+            neighbours.push(at);
         }
-        Some(cycle)
-    };
-    let l = &leaving[&pinch];
-    let (first, second) = (walk(l[0])?, walk(l[1])?);
-    if first.len() + second.len() != wedges.len() || first.iter().any(|k| second.contains(k)) {
-        return None;
     }
-    let start = |c: &[usize]| c.iter().map(|&k| wedges[k].place).min();
-    Some(if start(&first) > start(&second) {
-        first
-    } else {
-        second
-    })
+    Some(fans)
 }
 
 #[cfg(test)]
@@ -341,6 +350,29 @@ mod tests {
         assert_eq!(&out[4..], &moved[..]);
         assert_eq!(edge_count(&out, 0, 1), 2);
         assert_eq!(edge_count(&out, 7, 1), 2);
+    }
+
+    #[test]
+    fn three_fans_on_two_edges_and_a_touching_fan_get_a_vertex_each() {
+        // Vertex 0: a fan over 1,2,3,4,5; a second sharing edge 0–1 (over
+        // 1,6,7); a third sharing edge 0–3 (over 3,8,9); a fourth sharing
+        // no neighbour (over 10,11,12: two sheets touching at the vertex).
+        let fans = [
+            fan(0, &[1, 2, 3, 4, 5]),
+            fan(0, &[1, 6, 7]),
+            fan(0, &[3, 8, 9]),
+            fan(0, &[10, 11, 12]),
+        ];
+        let (out, copies) = run(fans.to_vec(), &[0], 13);
+        assert_eq!(copies, vec![0, 0, 0]);
+        assert_eq!(&out[..5], &fans[0][..]);
+        for (f, copy) in fans[1..].iter().zip([15, 14, 13]) {
+            let at = out.iter().position(|t| t[1..] == f[0][1..]).unwrap();
+            assert!(out[at..at + 3].iter().all(|t| t[0] == copy), "{out:?}");
+        }
+        for (a, b) in [(0, 1), (0, 3)] {
+            assert_eq!(edge_count(&out, a, b), 2);
+        }
     }
 
     #[test]
