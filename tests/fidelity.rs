@@ -174,8 +174,9 @@ fn a_non_manifold_diagonal_is_split_the_other_way() {
     let non_manifold = |r: &Value| r["sharp_graph"]["mesh_edges"]["non_manifold_edges"].as_u64();
     // The case was found before the edge checks and the plane reach; they
     // stay off so it keeps the diagonal this test is about (and unpinching,
-    // which would mend the edge another way, is off in the run without).
-    let off = [&BOX[..], &["--plane-reach", "0"]].concat();
+    // which would mend the edge another way, is off in the run without), and
+    // so does the point cover (the cubes it merges take that diagonal away).
+    let off = [&BOX[..], &["--plane-reach", "0", "--no-point-cover"]].concat();
     let kept = case_report(
         dir.path(),
         "pocket",
@@ -263,8 +264,8 @@ fn chain_triangles_along_an_edge_leave_no_three_cycle() {
     ];
     // Found before `--plane-reach` and the ball window; pinned off so the case
     // keeps its chain triangles (with the reach this pose loses its acute
-    // corners instead).
-    let pinned = [&BOX[..], &["--plane-reach", "0"]].concat();
+    // corners instead), and the point cover with them.
+    let pinned = [&BOX[..], &["--plane-reach", "0", "--no-point-cover"]].concat();
     let r = case_report(dir.path(), "tet", &synth, &pinned);
     let g = &r["sharp_graph"];
     assert_eq!(g["truth"]["degree_error"], 0, "{g}");
@@ -397,4 +398,80 @@ fn two_sheets_merged_onto_one_edge_are_unpinched() {
     let vertices = |r: &Value| r["mesh"]["vertices"].as_u64().unwrap();
     assert_eq!(vertices(&fixed), vertices(&pinched) + copies);
     assert_eq!(fixed["mesh"]["triangles"], pinched["mesh"]["triangles"]);
+}
+
+/// A drilled plate at spacing 1,1,1.5 (the sweep's seed 20261227, case 2, u8,
+/// σ 0.82): selected points on the hole rims lie a cube or two from their
+/// cubes, and the cubes around the points kept their own vertices, whose
+/// quads folded over the merged point. Covering them as well (the default)
+/// folds far fewer triangles and keeps the mesh manifold.
+#[test]
+fn cubes_around_a_far_point_join_its_cover() {
+    let dir = tempfile::tempdir().unwrap();
+    let synth = [
+        "drilled",
+        "--dims",
+        "64,64,43",
+        "--spacing",
+        "1,1,1.5",
+        "--rotate",
+        "97.8563,-38.7512,58.3819",
+        "--blur",
+        "0.818",
+        "--noise",
+        "2.92",
+        "--seed",
+        "578811685",
+        "--dtype",
+        "u8",
+    ];
+    let folded = |r: &Value| r["sharp_graph"]["truth"]["surface"]["folded_triangles"].as_u64();
+    let edges = |r: &Value| r["sharp_graph"]["mesh_edges"].clone();
+    let cube_only = case_report(dir.path(), "plate", &synth, &["--no-point-cover"]);
+    let around = case_report(dir.path(), "plate", &synth, &[]);
+    assert_eq!(
+        cube_only["parameters"]["select"]["cover_around_point"],
+        false
+    );
+    assert_eq!(around["parameters"]["select"]["cover_around_point"], true);
+    let (on, off) = (folded(&around).unwrap(), folded(&cube_only).unwrap());
+    assert!(on * 3 < off * 2, "{on} vs {off} folded triangles");
+    assert_eq!(
+        edges(&around)["non_manifold_edges"],
+        0,
+        "{}",
+        edges(&around)
+    );
+    assert_eq!(edges(&around)["boundary_edges"], 0, "{}", edges(&around));
+}
+
+/// A drilled plate (the sweep's seed 1, case 190, f32, σ 0.71) where the
+/// point cover merges one vertex into three fans: a small fan pinched twice
+/// beside its main one. Every fan after the first gets its own copy, and the
+/// mesh is manifold.
+#[test]
+fn every_extra_fan_around_a_merged_vertex_is_unpinched() {
+    let dir = tempfile::tempdir().unwrap();
+    let synth = [
+        "drilled",
+        "--dims",
+        "64,64,64",
+        "--rotate",
+        "-127.4422,-79.2426,137.5848",
+        "--blur",
+        "0.705",
+        "--noise",
+        "0.0131",
+        "--seed",
+        "185142187",
+        "--dtype",
+        "f32",
+    ];
+    let edges = |r: &Value| r["sharp_graph"]["mesh_edges"].clone();
+    let pinched = case_report(dir.path(), "plate", &synth, &["--no-unpinch"]);
+    assert!(edges(&pinched)["non_manifold_edges"].as_u64().unwrap() > 0);
+    let fixed = case_report(dir.path(), "plate", &synth, &[]);
+    assert!(fixed["mesh"]["unpinched"].as_u64().unwrap() >= 2);
+    assert_eq!(edges(&fixed)["non_manifold_edges"], 0, "{}", edges(&fixed));
+    assert_eq!(edges(&fixed)["boundary_edges"], 0, "{}", edges(&fixed));
 }

@@ -231,6 +231,13 @@ impl Extractor {
         self
     }
 
+    /// A selected vertex covers the cubes around its point as well as around
+    /// its cube (default on; `--no-point-cover`; off under `--paper`).
+    pub fn point_cover(mut self, on: bool) -> Self {
+        self.params.select.cover_around_point = on;
+        self
+    }
+
     /// The final pass's repairs (fold removal, pockets, cap flips, re-splits).
     pub fn repairs(mut self, r: RepairParams) -> Self {
         self.params.repairs = r;
@@ -240,7 +247,8 @@ impl Extractor {
     /// The paper's method as published (`--paper`): planes extrapolated from
     /// their vertices, ScalarTest in index units, unweighted smooth points and
     /// ranks, every plane of the neighbourhood, singular-value threshold 0.1, smooth vertices as far out as any
-    /// (`smooth_far_dist` = `far_dist`), no corner completion and no repairs.
+    /// (`smooth_far_dist` = `far_dist`), no corner completion, covers around
+    /// cubes only, and no repairs.
     /// Sets those options; later calls may change them again.
     pub fn paper(mut self) -> Self {
         let p = &mut self.params;
@@ -255,6 +263,7 @@ impl Extractor {
         p.position.min_sharp_planes = 0;
         p.position.plane_reach = 0.0;
         p.select.corners.enabled = false;
+        p.select.cover_around_point = false;
         p.repairs = RepairParams::NONE;
         self
     }

@@ -102,6 +102,11 @@ pub struct ExtractArgs {
     /// smooth vertices, as the authors' code does).
     #[arg(long)]
     pub keep_unselected_sharp: bool,
+    /// A selected vertex covers (merges) only the 26 cubes around its own cube,
+    /// as in the paper, not also those around its point when that lies in
+    /// another cube.
+    #[arg(long)]
+    pub no_point_cover: bool,
     /// Keep both triangles of a zero-area fold left by merging (opposite
     /// orientations over the same three vertices).
     #[arg(long)]
@@ -341,6 +346,7 @@ pub(super) fn build_extractor(args: &ExtractArgs) -> Result<(Extractor, f32)> {
         })
         .corner_completion(!args.no_corner_completion)
         .unselected_to_centroid(!args.keep_unselected_sharp)
+        .point_cover(!args.no_point_cover)
         .merge(!args.no_merge)
         .repairs(RepairParams {
             folds: !args.no_fold_removal,

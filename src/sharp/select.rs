@@ -104,6 +104,17 @@ pub struct SelectParams {
     /// 5.2 → 4.8 %, folded triangles 368 → 354; moved but kept sharp: 544,
     /// 5.5 %, 355. `--keep-unselected-sharp` turns it off.
     pub unselected_to_centroid: bool,
+    /// A selected vertex whose point lies in another cube (up to 2.5 cubes
+    /// out) covers the cubes around its point as well as those around its
+    /// cube, as far as the final pass reaches (as corner completion does for
+    /// the corners it moves). Left uncovered, those cubes keep their own
+    /// vertices beside the merged point and their quads fold over it. Not in
+    /// the paper; `--no-point-cover` and `--paper` turn it off. Three
+    /// 200-case sweeps (seeds 20261227, 1, 20261225): folded triangles
+    /// 411 → 323, 477 → 368, 388 → 282; total degree error 796 → 747,
+    /// 876 → 803, 804 → 731; no non-manifold edge (with every fan unpinched);
+    /// the engine's degree-1 ends 675 → 610.
+    pub cover_around_point: bool,
 }
 
 impl Default for SelectParams {
@@ -114,6 +125,7 @@ impl Default for SelectParams {
             min_separation: 1.0,
             corners: CornerParams::default(),
             unselected_to_centroid: true,
+            cover_around_point: true,
         }
     }
 }
@@ -272,6 +284,8 @@ pub fn select(table: &SharpVertexTable, dims: [usize; 3], params: &SelectParams)
         sel.stats.selected += 1;
         if moved_ids.contains(&c.vertex) {
             sel.moved.push((c.vertex, c.unit_pos));
+            cover_around_point(&mut sel.cover, c, home, dims);
+        } else if params.cover_around_point {
             cover_around_point(&mut sel.cover, c, home, dims);
         }
     }
@@ -569,6 +583,12 @@ mod tests {
         // Cubes three apart (neither covers the other) whose points both lie at
         // the same corner, between them: the better one is selected, the other
         // joins its cover instead of becoming a second corner beside it.
+        // Covers around cubes only: around a's point the cover would take b's
+        // cube before b is looked at.
+        let cube_cover = SelectParams {
+            cover_around_point: false,
+            ..SelectParams::default()
+        };
         let mut t = SharpVertexTable::new();
         let mut a = cand(1, [10, 10, 10], true, 1.4);
         a.unit_pos = [12.0, 10.5, 10.5];
@@ -576,7 +596,7 @@ mod tests {
         b.unit_pos = [12.05, 10.5, 10.5];
         t.push(b);
         t.push(a);
-        let s = select(&t, DIMS, &SelectParams::default());
+        let s = select(&t, DIMS, &cube_cover);
         assert_eq!(s.selected.iter().map(|c| c.vertex).collect::<Vec<_>>(), [1]);
         assert_eq!(s.cover.get(&cube_key([13, 10, 10], DIMS)), Some(&1));
         assert_eq!(s.stats.joined, 1);
@@ -585,7 +605,36 @@ mod tests {
         b.unit_pos = [13.2, 10.5, 10.5];
         t.push(a);
         t.push(b);
-        let s = select(&t, DIMS, &SelectParams::default());
+        let s = select(&t, DIMS, &cube_cover);
         assert_eq!(s.selected.len(), 2);
+    }
+
+    #[test]
+    fn a_point_in_another_cube_covers_the_cubes_around_it() {
+        // A vertex of cube (10,10,10) whose point lies two cubes out, in cube
+        // (12,10,10): the cubes around the point (x = 12 and 13) join its
+        // cover, as far as the final pass reaches (three cubes); without the
+        // point cover only the 26 around its own cube do.
+        let mut c = cand(1, [10, 10, 10], false, 1.9);
+        c.unit_pos = [12.4, 10.5, 10.5];
+        let mut t = SharpVertexTable::new();
+        t.push(c);
+        let on = select(&t, DIMS, &SelectParams::default());
+        let off = select(
+            &t,
+            DIMS,
+            &SelectParams {
+                cover_around_point: false,
+                ..SelectParams::default()
+            },
+        );
+        let key = |x| cube_key([x, 11, 9], DIMS);
+        for x in [12, 13] {
+            assert_eq!(on.cover.get(&key(x)), Some(&1));
+            assert_eq!(off.cover.get(&key(x)), None);
+        }
+        assert_eq!(off.cover.get(&key(11)), Some(&1));
+        assert_eq!(off.cover.len(), 27);
+        assert_eq!(on.cover.len(), 27 + 18);
     }
 }
