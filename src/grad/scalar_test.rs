@@ -31,6 +31,11 @@
 //! definition, in the tests): both give identical results, because the
 //! candidates are a superset of the tested vertices and the predicate passes
 //! every untested one.
+//!
+//! **Ball window** ([`super::GradParams::scalar_ball`]): a candidate counts
+//! only if it lies in the ball, judged from a per-axis table of squared
+//! weighted offsets summed z, y, x, the numbers and order of the definition,
+//! so the fast path stays exact with it.
 
 use super::block::{Block, Site};
 
@@ -139,6 +144,50 @@ pub(crate) struct ScalarScratch {
     dz: [Vec<i64>; 2],
     s: [Vec<f64>; 2],
     count: Vec<f64>,
+    /// The ball window's table for the last (weights, radius) seen.
+    ball: BallTable,
+}
+
+/// Squared weighted distance of every offset −r ..= r along each axis, for the
+/// ball window: `sq[axis][d + r]` = (d / weight)², the same numbers
+/// [`scalar_test_brute`] computes.
+#[derive(Default)]
+struct BallTable {
+    key: Option<([u64; 3], usize)>,
+    r: usize,
+    sq: [Vec<f64>; 3],
+}
+
+impl BallTable {
+    fn set(&mut self, w: [f64; 3], r: usize) {
+        let key = (w.map(f64::to_bits), r);
+        if self.key != Some(key) {
+            for (axis, sq) in self.sq.iter_mut().enumerate() {
+                sq.clear();
+                sq.extend((-(r as i64)..=r as i64).map(|d| (d as f64 / w[axis]).powi(2)));
+            }
+            self.key = Some(key);
+            self.r = r;
+        }
+    }
+}
+
+/// The ball window of one call: its table, radius and limit.
+#[derive(Clone, Copy)]
+struct Ball<'a> {
+    sq: &'a [Vec<f64>; 3],
+    r: f64,
+    limit: f64,
+}
+
+impl Ball<'_> {
+    /// True if the offset `d` (integer-valued, per axis x, y, z) lies in the
+    /// ball: z, y, x summed in that order, as [`scalar_test_brute`] does.
+    #[inline(always)]
+    fn inside(&self, d: [f64; 3]) -> bool {
+        let at = |axis: usize| self.sq[axis][round_i(d[axis] + self.r) as usize];
+        (at(2) + at(1)) + at(0) <= self.limit
+    }
 }
 
 impl ScalarScratch {
@@ -230,72 +279,52 @@ pub(crate) fn scalar_test(
     rule: &ScalarRule,
     scratch: &mut ScalarScratch,
 ) -> bool {
-    if let Some(radius) = rule.ball {
-        return scalar_test_ball(block, site, g, n2, rule, radius);
-    }
     let probe = Probe::new(block, site, g, n2, rule);
+    if rule.ball.is_some() {
+        scratch.ball.set(rule.metric.unwrap_or([1.0; 3]), rule.r);
+    }
     #[cfg(target_arch = "x86_64")]
     if rule.simd {
         // SAFETY: `rule.simd` is only set from `simd_available()`, i.e. when
         // the CPU supports AVX2, the one requirement of `by_axis_avx2`.
-        return unsafe { by_axis_avx2(&probe, scratch) };
+        return unsafe {
+            match rule.ball {
+                Some(radius) => by_axis_avx2::<true>(&probe, scratch, radius),
+                None => by_axis_avx2::<false>(&probe, scratch, 0.0),
+            }
+        };
     }
-    by_axis(&probe, scratch)
+    match rule.ball {
+        Some(radius) => by_axis::<true>(&probe, scratch, radius),
+        None => by_axis::<false>(&probe, scratch, 0.0),
+    }
 }
 
-/// ScalarTest over the offsets of the window that lie within `radius` of v
-/// ([`super::GradParams::scalar_ball`]), distances per axis divided by the
-/// rule's metric weights (world units over h_min). Every offset is visited:
-/// the column fast path assumes whole columns.
-fn scalar_test_ball(
-    block: Block,
-    site: Site,
-    g: [f64; 3],
-    n2: f64,
-    rule: &ScalarRule,
-    radius: f64,
-) -> bool {
-    let pr = Probe::new(block, site, g, n2, rule);
-    let w = rule.metric.unwrap_or([1.0; 3]);
-    let limit = radius * radius * (1.0 + 1e-12);
-    let [rx, ry, rz] = site.ranges;
-    for dz in rz.0..=rz.1 {
-        let z2 = (dz as f64 / w[2]).powi(2);
-        for dy in ry.0..=ry.1 {
-            let yz2 = z2 + (dy as f64 / w[1]).powi(2);
-            for dx in rx.0..=rx.1 {
-                if yz2 + (dx as f64 / w[0]).powi(2) > limit {
-                    continue;
-                }
-                let p = dx as f64 * g[0] + dy as f64 * g[1] + dz as f64 * g[2];
-                if !pr.ok(p, block.at(dz, site.base + dx + dy * block.row)) {
-                    return false;
-                }
-            }
-        }
-    }
-    true
+/// The squared-radius limit of a ball window of `radius`, widened by 1e−12
+/// (far more than the rounding of the sums it is compared with).
+fn ball_limit(radius: f64) -> f64 {
+    radius * radius * (1.0 + 1e-12)
 }
 
 /// [`by_axis`] compiled with AVX2 enabled.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn by_axis_avx2(pr: &Probe, scratch: &mut ScalarScratch) -> bool {
-    by_axis(pr, scratch)
+fn by_axis_avx2<const BALL: bool>(pr: &Probe, scratch: &mut ScalarScratch, radius: f64) -> bool {
+    by_axis::<BALL>(pr, scratch, radius)
 }
 
 /// Picks m, the axis of the largest |g′_m| ≥ |g′|/√3 > 0, and a, b, the other
 /// two (b = x when possible, so that neighbouring columns are close in
 /// memory). Each arm is the same code specialised for its axes.
 #[inline(always)]
-fn by_axis(pr: &Probe, scratch: &mut ScalarScratch) -> bool {
+fn by_axis<const BALL: bool>(pr: &Probe, scratch: &mut ScalarScratch, radius: f64) -> bool {
     let g = pr.g;
     if g[0].abs() >= g[1].abs() && g[0].abs() >= g[2].abs() {
-        columns(pr, [0, 2, 1], scratch)
+        columns::<BALL>(pr, [0, 2, 1], scratch, radius)
     } else if g[1].abs() >= g[2].abs() {
-        columns(pr, [1, 2, 0], scratch)
+        columns::<BALL>(pr, [1, 2, 0], scratch, radius)
     } else {
-        columns(pr, [2, 1, 0], scratch)
+        columns::<BALL>(pr, [2, 1, 0], scratch, radius)
     }
 }
 
@@ -313,14 +342,16 @@ fn by_axis(pr: &Probe, scratch: &mut ScalarScratch) -> bool {
 ///    or unsure (within 1e−12 of a limit, or NaN); the exact predicate settles
 ///    unsure cases, through [`columns_wide`].
 #[inline(always)]
-fn columns(pr: &Probe, axes: [usize; 3], scratch: &mut ScalarScratch) -> bool {
+fn columns<const BALL: bool>(
+    pr: &Probe,
+    axes: [usize; 3],
+    scratch: &mut ScalarScratch,
+    radius: f64,
+) -> bool {
     let [m, a, b] = axes;
     let (g, ranges) = (pr.g, pr.site.ranges);
     let inv = 1.0 / g[m];
     let half = pr.plane.hi * (1.0 + 1e-9) * inv.abs() + SLACK;
-    if 2.0 * half >= 2.0 {
-        return columns_wide(pr, axes, inv, half);
-    }
     let n = scratch.set_columns(ranges[a], ranges[b]);
     // In-plane index and plane offset of a unit step along each axis.
     let st = [1.0, pr.block.row as f64, 0.0];
@@ -335,8 +366,17 @@ fn columns(pr: &Probe, axes: [usize; 3], scratch: &mut ScalarScratch) -> bool {
         dz: [z0, z1],
         s: [s0, s1],
         count,
+        ball,
         ..
     } = scratch;
+    let ball = BALL.then_some(Ball {
+        sq: &ball.sq,
+        r: ball.r as f64,
+        limit: ball_limit(radius),
+    });
+    if 2.0 * half >= 2.0 {
+        return columns_wide(pr, axes, inv, half, ball);
+    }
     let (u, w, count) = (&u[..n], &w[..n], &mut count[..n]);
     let (t0, t1, i0, i1) = (&mut t0[..n], &mut t1[..n], &mut i0[..n], &mut i1[..n]);
     let (s0, s1) = (&mut s0[..n], &mut s1[..n]);
@@ -373,7 +413,12 @@ fn columns(pr: &Probe, axes: [usize; 3], scratch: &mut ScalarScratch) -> bool {
             (terms[m], terms[a], terms[b]) = (t * g[m], pu, pw);
             let p = terms[0] + terms[1] + terms[2];
             let (ap, err) = (p.abs(), (sv + p - s).abs());
-            let real = count[c] > k;
+            let mut real = count[c] > k;
+            if let Some(ball) = &ball {
+                let mut d = [0.0f64; 3];
+                (d[m], d[a], d[b]) = (t, u[c], w[c]);
+                real &= ball.inside(d);
+            }
             let bad = real & (ap < pl.lo) & (err > pd.hi);
             let good = !real | (ap > pl.hi) | (err < pd.lo);
             fail |= bad;
@@ -383,14 +428,14 @@ fn columns(pr: &Probe, axes: [usize; 3], scratch: &mut ScalarScratch) -> bool {
     if fail {
         return false;
     }
-    !unsure || columns_wide(pr, axes, inv, half)
+    !unsure || columns_wide(pr, axes, inv, half, ball)
 }
 
 /// The columns along axis m (`axes` = [m, a, b]) one candidate at a time,
 /// every integer of each column's interval through the exact predicate: for
 /// wide slabs (plane_dist large enough for 2 or more candidates per column)
 /// and to settle [`columns`]' unsure cases.
-fn columns_wide(pr: &Probe, axes: [usize; 3], inv: f64, half: f64) -> bool {
+fn columns_wide(pr: &Probe, axes: [usize; 3], inv: f64, half: f64, ball: Option<Ball>) -> bool {
     let [m, a, b] = axes;
     let (g, ranges) = (pr.g, pr.site.ranges);
     let st = [1, pr.block.row, 0];
@@ -406,6 +451,13 @@ fn columns_wide(pr: &Probe, axes: [usize; 3], inv: f64, half: f64) -> bool {
             let first = (round_f(tc - half + 0.5) as i64).max(mlo);
             let last = (round_f(tc + half - 0.5) as i64).min(mhi);
             for t in first..=last {
+                if let Some(ball) = &ball {
+                    let mut d = [0.0f64; 3];
+                    (d[m], d[a], d[b]) = (t as f64, u as f64, w as f64);
+                    if !ball.inside(d) {
+                        continue;
+                    }
+                }
                 let mut terms = [0.0f64; 3];
                 (terms[m], terms[a], terms[b]) = (t as f64 * g[m], pu, pw);
                 let p = terms[0] + terms[1] + terms[2];
@@ -418,8 +470,9 @@ fn columns_wide(pr: &Probe, axes: [usize; 3], inv: f64, half: f64) -> bool {
     true
 }
 
-/// ScalarTest by its definition: every on-grid offset of the subgrid goes
-/// through the predicate. The reference the fast path is tested against.
+/// ScalarTest by its definition: every on-grid offset of the subgrid (within
+/// the ball, if the rule has one) goes through the predicate. The reference
+/// the fast path is tested against.
 #[cfg(test)]
 pub(crate) fn scalar_test_brute(
     block: Block,
@@ -430,10 +483,16 @@ pub(crate) fn scalar_test_brute(
 ) -> bool {
     let pr = Probe::new(block, site, g, n2, rule);
     let [rx, ry, rz] = site.ranges;
-
+    let w = rule.metric.unwrap_or([1.0; 3]);
+    let limit = rule.ball.map_or(f64::INFINITY, ball_limit);
     for dz in rz.0..=rz.1 {
+        let z2 = (dz as f64 / w[2]).powi(2);
         for dy in ry.0..=ry.1 {
+            let yz2 = z2 + (dy as f64 / w[1]).powi(2);
             for dx in rx.0..=rx.1 {
+                if yz2 + (dx as f64 / w[0]).powi(2) > limit {
+                    continue;
+                }
                 let p = dx as f64 * g[0] + dy as f64 * g[1] + dz as f64 * g[2];
                 let idx = site.base + dx + dy * block.row;
                 if !pr.ok(p, block.at(dz, idx)) {

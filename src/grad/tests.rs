@@ -505,6 +505,7 @@ proptest! {
         r in 1usize..4,
         g_int in prop::option::of([-3i32..4, -3i32..4, -3i32..4]),
         spacing in prop::sample::select(vec![[1.0, 1.0, 1.0], [1.0, 1.0, 2.0], [1.0, 1.5, 1.0], [2.0, 1.0, 1.25]]),
+        ball in prop::option::of(prop::sample::select(vec![1.0, 1.5, 2.0, 2.5, 3.0, 2.0f64.sqrt()])),
     ) {
         // Integer gradients on integer fields hit the exact boundaries often.
         let g = g_int.map(|g| g.map(|c| c as f64 * 0.5));
@@ -517,7 +518,7 @@ proptest! {
             r,
             radii: p.scalar_radii(spacing),
             metric: p.scalar_metric(spacing),
-            ball: None,
+            ball,
             simd: false,
         };
         compare_fast_and_brute(dims, &values, g, rule);
