@@ -400,6 +400,25 @@ fn two_sheets_merged_onto_one_edge_are_unpinched() {
     assert_eq!(fixed["mesh"]["triangles"], pinched["mesh"]["triangles"]);
 }
 
+/// The drilled plate of [`cubes_around_a_far_point_join_its_cover`].
+const DRILLED_PLATE: [&str; 15] = [
+    "drilled",
+    "--dims",
+    "64,64,43",
+    "--spacing",
+    "1,1,1.5",
+    "--rotate",
+    "97.8563,-38.7512,58.3819",
+    "--blur",
+    "0.818",
+    "--noise",
+    "2.92",
+    "--seed",
+    "578811685",
+    "--dtype",
+    "u8",
+];
+
 /// A drilled plate at spacing 1,1,1.5 (the sweep's seed 20261227, case 2, u8,
 /// σ 0.82): selected points on the hole rims lie a cube or two from their
 /// cubes, and the cubes around the points kept their own vertices, whose
@@ -408,23 +427,7 @@ fn two_sheets_merged_onto_one_edge_are_unpinched() {
 #[test]
 fn cubes_around_a_far_point_join_its_cover() {
     let dir = tempfile::tempdir().unwrap();
-    let synth = [
-        "drilled",
-        "--dims",
-        "64,64,43",
-        "--spacing",
-        "1,1,1.5",
-        "--rotate",
-        "97.8563,-38.7512,58.3819",
-        "--blur",
-        "0.818",
-        "--noise",
-        "2.92",
-        "--seed",
-        "578811685",
-        "--dtype",
-        "u8",
-    ];
+    let synth = DRILLED_PLATE;
     let folded = |r: &Value| r["sharp_graph"]["truth"]["surface"]["folded_triangles"].as_u64();
     let edges = |r: &Value| r["sharp_graph"]["mesh_edges"].clone();
     let cube_only = case_report(dir.path(), "plate", &synth, &["--no-point-cover"]);
@@ -474,4 +477,52 @@ fn every_extra_fan_around_a_merged_vertex_is_unpinched() {
     assert!(fixed["mesh"]["unpinched"].as_u64().unwrap() >= 2);
     assert_eq!(edges(&fixed)["non_manifold_edges"], 0, "{}", edges(&fixed));
     assert_eq!(edges(&fixed)["boundary_edges"], 0, "{}", edges(&fixed));
+}
+
+/// The developers' fold dump (`CREASE_DUMP_FOLDS`, read by
+/// tools/fold_edges.py): one line per folded triangle the truth scoring
+/// counts, naming vertices of the mesh written.
+#[test]
+fn the_fold_dump_lists_every_folded_triangle() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = case_report(dir.path(), "plate", &DRILLED_PLATE, &[]);
+    let folded = report["sharp_graph"]["truth"]["surface"]["folded_triangles"]
+        .as_u64()
+        .unwrap();
+    assert!(folded > 0, "the case has folds to list");
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let dump = dir.path().join("folds.txt");
+    let iso = std::fs::read_to_string(p("plate.json")).unwrap();
+    let iso: Value = serde_json::from_str(&iso).unwrap();
+    let iso = iso["isovalue"].to_string();
+    let out = common::crease()
+        .args([
+            "extract",
+            &p("plate.nhdr"),
+            "--iso",
+            &iso,
+            "-o",
+            &p("d.ply"),
+        ])
+        .args(["--truth", &p("plate.json"), "--quiet"])
+        .env("CREASE_DUMP_FOLDS", &dump)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&dump).unwrap();
+    let vertices = report["mesh"]["vertices"].as_u64().unwrap();
+    let lines: Vec<Vec<u64>> = text
+        .lines()
+        .map(|l| l.split(' ').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(lines.len() as u64, folded);
+    for l in &lines {
+        assert_eq!(l.len(), 6, "{l:?}");
+        assert!(l[..3].iter().all(|&v| v < vertices), "{l:?}");
+        assert!(l[3..].iter().all(|&c| c <= 2), "{l:?}");
+    }
 }

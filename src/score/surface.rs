@@ -144,20 +144,7 @@ impl MeshSink for SurfaceScorer<'_> {
         match self.truth.folded(p) {
             Some(true) => {
                 self.folded += 1;
-                if let Ok(f) = std::env::var("CREASE_DUMP_FOLDS") {
-                    use std::io::Write;
-                    let mut o = std::fs::OpenOptions::new()
-                        .append(true)
-                        .create(true)
-                        .open(f)
-                        .unwrap();
-                    writeln!(
-                        o,
-                        "{} {} {} {} {} {}",
-                        t[0], t[1], t[2], cls[0], cls[1], cls[2]
-                    )
-                    .unwrap();
-                }
+                dump_fold(t, cls);
             }
             Some(false) => {}
             None => self.degenerate += 1,
@@ -168,6 +155,29 @@ impl MeshSink for SurfaceScorer<'_> {
     fn finish(&mut self) -> Result<()> {
         self.store = None;
         Ok(())
+    }
+}
+
+/// A diagnostic for developers: with `CREASE_DUMP_FOLDS=FILE` in the
+/// environment, every folded triangle is appended to FILE as its three output
+/// vertex ids and their sharp classes (`tools/fold_edges.py` turns the list
+/// into an edge PLY for `crease render --edges`). Best effort: a file that
+/// cannot be written is skipped, the score is the same either way.
+fn dump_fold(t: [u32; 3], cls: [u8; 3]) {
+    use std::io::Write;
+    let Some(path) = std::env::var_os("CREASE_DUMP_FOLDS") else {
+        return;
+    };
+    let file = std::fs::OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(path);
+    if let Ok(mut f) = file {
+        let _ = writeln!(
+            f,
+            "{} {} {} {} {} {}",
+            t[0], t[1], t[2], cls[0], cls[1], cls[2]
+        );
     }
 }
 
