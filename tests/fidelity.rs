@@ -8,10 +8,17 @@ use common::{run, run_for_report};
 use serde_json::Value;
 use std::path::Path;
 
-/// ScalarTest over the whole 5×5×5 box, without the curvature share (the
-/// defaults before session 10): the cases found then keep, with it, the
-/// phenomenon their test guards.
-const BOX: [&str; 4] = ["--scalar-ball", "0", "--max-curvature-share", "0"];
+/// ScalarTest over the whole 5×5×5 box, without the curvature share and the
+/// minimum plane count (the defaults before session 10): the cases found then
+/// keep, with it, the phenomenon their test guards.
+const BOX: [&str; 6] = [
+    "--scalar-ball",
+    "0",
+    "--max-curvature-share",
+    "0",
+    "--min-sharp-planes",
+    "0",
+];
 
 /// Synthesises `synth` args into `dir`, extracts with `extra`, returns the
 /// report's `sharp_graph.truth` and `parameters`.
@@ -346,14 +353,17 @@ fn narrow_faces_keep_their_gradients_in_a_ball_window() {
     ];
     let covered = |t: &Value| t["edge_length_share"].as_f64().unwrap();
     let folded = |t: &Value| t["surface"]["folded_triangles"].as_u64().unwrap();
-    let (boxed, params) = case(dir.path(), "stack", &synth, &["--scalar-ball", "0"]);
+    // The box window as it was (no minimum plane count), with and without the
+    // plane reach.
+    let boxed_args = ["--scalar-ball", "0", "--min-sharp-planes", "0"];
+    let (boxed, params) = case(dir.path(), "stack", &synth, &boxed_args);
     assert_eq!(params["gradient"]["scalar_ball"], 0.0);
     assert_eq!(params["position"]["plane_reach"], 2.0);
     assert!(covered(&boxed) < 0.65, "{boxed}");
     let (ball, params) = case(dir.path(), "stack", &synth, &[]);
     assert_eq!(params["gradient"]["scalar_ball"], 2.5);
     assert!(covered(&ball) > 0.85, "{ball}");
-    let all = ["--scalar-ball", "0", "--plane-reach", "0"];
+    let all = [&boxed_args[..], &["--plane-reach", "0"]].concat();
     let (all_planes, _) = case(dir.path(), "stack", &synth, &all);
     assert!(
         folded(&boxed) < folded(&all_planes),
@@ -525,4 +535,30 @@ fn the_fold_dump_lists_every_folded_triangle() {
         assert!(l[..3].iter().all(|&v| v < vertices), "{l:?}");
         assert!(l[3..].iter().all(|&c| c <= 2), "{l:?}");
     }
+}
+
+/// The same plate: on the walls of its holes RELIABLEGRAD leaves a few
+/// gradients in reach, which the singular values call an edge. An edge now
+/// needs 10 planes (the default; 0 is the paper's no minimum): the false
+/// chains on the walls go, and the rims stay.
+#[test]
+fn edges_seen_by_few_planes_are_smooth() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = |r: &Value| r["sharp_graph"]["truth"].clone();
+    let any = case_report(
+        dir.path(),
+        "plate",
+        &DRILLED_PLATE,
+        &["--min-sharp-planes", "0"],
+    );
+    let ten = case_report(dir.path(), "plate", &DRILLED_PLATE, &[]);
+    assert_eq!(ten["parameters"]["position"]["min_sharp_planes"], 10);
+    let (a, t) = (truth(&any), truth(&ten));
+    let f = |v: &Value, k: &str| v[k].as_f64().unwrap();
+    assert!(
+        f(&t, "degree_error") * 1.5 < f(&a, "degree_error"),
+        "{t} vs {a}"
+    );
+    assert!(f(&t, "spurious_edge_share") * 2.0 < f(&a, "spurious_edge_share"));
+    assert!(f(&t, "edge_length_share") >= f(&a, "edge_length_share"));
 }

@@ -306,16 +306,22 @@ pub struct PositionParams {
     /// (Development, seed 1, 120 cases: 0.4 / 0.5 / 0.6 with
     /// `min_sharp_planes` 6 gave total degree error 609 / 534 / 580, 723 off.)
     pub max_curvature_share: f64,
-    /// An edge or corner needs at least this many planes: from fewer, the
-    /// normals' spread says nothing about the surface's shape (on tightly
-    /// curved faces RELIABLEGRAD leaves 2–5 gradients in reach, which the
-    /// singular values call an edge); corners keep their rank (a box corner
-    /// in noise may have 3). 0 = no minimum (the paper, and the default):
-    /// with 6 and a curvature share of 0.5, the fresh sweep above gives total
-    /// degree error 846 (924 without),
-    /// smooth controls 19/40 (14), but corners matched 1101 (1136) — the
-    /// edges beside a corner often have fewer — so it is left to the user
-    /// whose parts are mostly curved.
+    /// An edge needs at least this many planes: from fewer, the normals'
+    /// spread says nothing about the surface's shape (on tightly curved faces
+    /// and the walls of small holes RELIABLEGRAD leaves a few gradients in
+    /// reach, which the singular values call an edge, and the curvature share
+    /// needs 6 to measure anything); corners keep their rank (a box corner in
+    /// noise may have 3). 0 = no minimum (the paper). 10 by default since
+    /// session 11, with the ball window, the plane reach and the point cover;
+    /// 200-case sweeps, 0 → 10 (seed 20261227, then 1, 20261225, 20261223):
+    /// total degree error 747 → 494, 803 → 564, 731 → 585, 637 → 508; folded
+    /// triangles 323 → 280, 368 → 274, 282 → 263, 253 → 223; corners matched
+    /// 1050 → 1050, 1141 → 1139, 1049 → 1047, 974 → 967; degree error 0 in
+    /// 102 → 102, 98 → 98, 94 → 96, 96 → 95 sharp cases; smooth controls clean
+    /// +6, +1, +3, +2. On plates with small holes the spurious length halves
+    /// at the same covered length. 13 and more lose corners (1048 at 13, 978
+    /// at 20 on seed 20261227). Before the ball window (session 7) 6 cost
+    /// corners (1136 → 1101) and was left to the user.
     pub min_sharp_planes: usize,
     /// A gradient's plane counts only if it passes within this distance of
     /// the cube's crossing centroid x0 (smallest spacings); 0 = every plane in
@@ -350,7 +356,7 @@ impl Default for PositionParams {
             smooth_radius: 1.5,
             rank_radius: 2.0,
             max_curvature_share: 0.5,
-            min_sharp_planes: 0,
+            min_sharp_planes: 10,
             plane_reach: 2.0,
             gradient_set: GradientSet::Extended,
         }

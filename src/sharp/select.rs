@@ -436,8 +436,8 @@ fn cover_neighbours(cover: &mut HashMap<u64, u64>, c: &SharpCandidate, dims: [us
     cover_block(cover, c.cube, c.vertex, dims, |_| true);
 }
 
-/// Marks the cubes of the 3×3×3 block around `centre` that lie on the grid and
-/// pass `keep` covered by `vertex` (first cover wins).
+/// Marks the cubes of the 3×3×3 block around `centre` that lie inside the grid
+/// (not on its boundary) and pass `keep` covered by `vertex` (first cover wins).
 fn cover_block(
     cover: &mut HashMap<u64, u64>,
     centre: [u32; 3],
@@ -454,6 +454,13 @@ fn cover_block(
                     centre[2] as i64 + dz,
                 ];
                 if (0..3).any(|d| n[d] < 0 || n[d] as usize + 1 >= dims[d]) {
+                    continue;
+                }
+                // A cube on the grid boundary is never merged, as it is never
+                // selected: the surface may be open there, and merging its
+                // vertices can fold the open rim onto itself (an edge of three
+                // triangles on the engine crop's cut).
+                if (0..3).any(|d| n[d] == 0 || n[d] as usize + 2 >= dims[d]) {
                     continue;
                 }
                 let n = [n[0] as u32, n[1] as u32, n[2] as u32];

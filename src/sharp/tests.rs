@@ -31,9 +31,12 @@ fn samples(grid: &Grid, planes: &[([f64; 3], f64)]) -> ArraySamples {
     ArraySamples::from_fn(grid, |p| min_field(planes, p)).unwrap()
 }
 
+/// A positioner with the defaults, but with `set` and without a minimum plane
+/// count (the hand-built cubes have 8 planes; tests/fidelity.rs tests the minimum).
 fn positioner(grid: Grid, set: GradientSet) -> Positioner {
     let params = PositionParams {
         gradient_set: set,
+        min_sharp_planes: 0,
         ..PositionParams::default()
     };
     Positioner::new(grid, 0.0, params).unwrap()
@@ -307,6 +310,7 @@ fn far_edge_point_retries_with_one_singular_value() {
     let params = PositionParams {
         gradient_set: GradientSet::CubeCorners,
         smooth_far_dist: 2.0,
+        min_sharp_planes: 0,
         ..PositionParams::default()
     };
     let mut pos = Positioner::new(grid, 0.0, params).unwrap();
