@@ -282,10 +282,11 @@ pub fn select(table: &SharpVertexTable, dims: [usize; 3], params: &SelectParams)
         buckets.entry(bucket_of(c.cube)).or_default().push(idx);
         cover_neighbours(&mut sel.cover, c, dims);
         sel.stats.selected += 1;
-        if moved_ids.contains(&c.vertex) {
+        let moved = moved_ids.contains(&c.vertex);
+        if moved {
             sel.moved.push((c.vertex, c.unit_pos));
-            cover_around_point(&mut sel.cover, c, home, dims);
-        } else if params.cover_around_point {
+        }
+        if moved || params.cover_around_point {
             cover_around_point(&mut sel.cover, c, home, dims);
         }
     }
@@ -614,6 +615,22 @@ mod tests {
         t.push(b);
         let s = select(&t, DIMS, &cube_cover);
         assert_eq!(s.selected.len(), 2);
+    }
+
+    #[test]
+    fn cubes_on_the_grid_boundary_are_never_covered() {
+        // A vertex of cube (1,10,10), next to the boundary layer x = 0, whose
+        // point lies in cube (0,10,10): neither its block nor its point's
+        // reaches into x = 0, where the surface may be open.
+        let mut c = cand(1, [1, 10, 10], false, 0.9);
+        c.unit_pos = [0.6, 10.5, 10.5];
+        let mut t = SharpVertexTable::new();
+        t.push(c);
+        let s = select(&t, DIMS, &SelectParams::default());
+        assert_eq!(s.selected.len(), 1);
+        assert_eq!(s.cover.len(), 18);
+        assert!(s.cover.contains_key(&cube_key([2, 11, 11], DIMS)));
+        assert!(!s.cover.contains_key(&cube_key([0, 10, 10], DIMS)));
     }
 
     #[test]
