@@ -562,3 +562,52 @@ fn edges_seen_by_few_planes_are_smooth() {
     assert!(f(&t, "spurious_edge_share") * 2.0 < f(&a, "spurious_edge_share"));
     assert!(f(&t, "edge_length_share") >= f(&a, "edge_length_share"));
 }
+
+/// A rotated block (the deviation tests' mesh) where fold removal drops the
+/// last two triangles of a vertex (a zero-area fold around it): the vertex is
+/// left out of the output, so every vertex written lies on a triangle.
+#[test]
+fn a_vertex_without_triangles_is_not_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let (vol, mesh, report) = (
+        dir.path().join("b.nhdr"),
+        dir.path().join("b.ply"),
+        dir.path().join("b.json"),
+    );
+    let p = |x: &Path| x.to_str().unwrap().to_string();
+    let synth = [
+        "synth", "block", "--dims", "40,40,40", "--rotate", "30,20,10",
+    ];
+    common::run_ok(&[&synth[..], &["-o", &p(&vol)]].concat());
+    let extract = [
+        "extract",
+        &p(&vol),
+        "--iso",
+        "15500",
+        "-o",
+        &p(&mesh),
+        "--quiet",
+    ];
+    let r = run_for_report(
+        &[&extract[..], &["--report", &p(&report)]].concat(),
+        &report,
+    );
+    assert!(
+        r["mesh"]["orphans_removed"].as_u64().unwrap() >= 1,
+        "{}",
+        r["mesh"]
+    );
+    let mut ply = crease::mesh::PlyReader::open(&mesh).unwrap();
+    let mut n = 0usize;
+    while ply.next_vertex().unwrap().is_some() {
+        n += 1;
+    }
+    let mut used = vec![false; n];
+    while let Some(t) = ply.next_triangle().unwrap() {
+        for v in t {
+            used[v as usize] = true;
+        }
+    }
+    assert_eq!(n as u64, r["mesh"]["vertices"].as_u64().unwrap());
+    assert!(used.iter().all(|&u| u), "a vertex without a triangle");
+}

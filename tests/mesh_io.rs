@@ -191,6 +191,7 @@ fn cube_roundtrips_through_ply() {
             pockets_closed: 0,
             resplits: 0,
             unpinched: 0,
+            orphans_removed: 0,
         }
     );
     let (vs, ts) = read_ply(&path).unwrap();

@@ -108,6 +108,9 @@ pub struct FinalStats {
     /// Merged vertices given a copy for a second fan of triangles (two sheets
     /// merged onto one edge; see `unpinch.rs`); each adds a vertex.
     pub unpinched: u64,
+    /// Vertices not written because no triangle is left on them: the last
+    /// triangles of a vertex were a zero-area fold that fold removal dropped.
+    pub orphans_removed: u64,
 }
 
 /// How one quad splits into triangles, as corner indices 0..4 of the quad.
@@ -301,12 +304,44 @@ pub(crate) fn finalize_on(
         vertices: n_out,
         ..FinalStats::default()
     };
-    let copies = triangulate_all(store, map, &mut tri, &mut stats, pool, repairs)?;
+    let (copies, dropped) = triangulate_all(store, map, &mut tri, &mut stats, pool, repairs)?;
+    tri.finish()?;
+    let orphans = orphans(&tri, stats.triangles, dropped)?;
+    stats.orphans_removed = orphans.len() as u64;
+    stats.vertices -= stats.orphans_removed;
     sink.begin(stats.vertices, stats.triangles)?;
-    write_vertices(store, map, &copies, sink)?;
-    tri.replay(stats.triangles, sink)?;
+    write_vertices(store, map, &copies, &orphans, sink)?;
+    let below = |v: u32| v - orphans.partition_point(|&o| o < v) as u32;
+    tri.for_each(stats.triangles, &mut |t| sink.triangle(t.map(below)))?;
     sink.finish()?;
     Ok(stats)
+}
+
+/// The vertices of `dropped` (corners of the triangles fold removal dropped,
+/// the only way a vertex can lose its last triangle) that no written triangle
+/// uses, sorted: they are left out of the output. One more read of the
+/// triangle stream, only when something was dropped.
+fn orphans(tri: &TriangleSpool, n: u64, mut dropped: Vec<u32>) -> Result<Vec<u32>> {
+    if dropped.is_empty() {
+        return Ok(dropped);
+    }
+    dropped.sort_unstable();
+    dropped.dedup();
+    let mut used = vec![false; dropped.len()];
+    tri.for_each(n, &mut |t| {
+        for v in t {
+            if let Ok(k) = dropped.binary_search(&v) {
+                used[k] = true;
+            }
+        }
+        Ok(())
+    })?;
+    Ok(dropped
+        .into_iter()
+        .zip(used)
+        .filter(|&(_, u)| !u)
+        .map(|(v, _)| v)
+        .collect())
 }
 
 /// Output vertex count, after checking the map against the store and the
@@ -493,7 +528,8 @@ pub(super) fn vertex_set(t: [u32; 3]) -> ([u32; 3], bool) {
 
 /// Sweep 1: every slab's quads → compact triangles on the spool. Returns
 /// the vertices that unpinching copied (copy k has id `stats.vertices` before
-/// the call + k), and counts the copies in `stats.vertices`.
+/// the call + k), counted in `stats.vertices`, and the corners of the
+/// triangles fold removal dropped (see [`orphans`]).
 fn triangulate_all(
     store: &dyn SlabRecords,
     map: &MergeMap,
@@ -501,7 +537,7 @@ fn triangulate_all(
     stats: &mut FinalStats,
     pool: Option<&rayon::ThreadPool>,
     repairs: RepairParams,
-) -> Result<Vec<u32>> {
+) -> Result<(Vec<u32>, Vec<u32>)> {
     let n_out = stats.vertices;
     let mut window = VertexWindow::default();
     let n = store.n_slabs();
@@ -516,6 +552,7 @@ fn triangulate_all(
         caps: CapFlips::default(),
         pockets: Pockets::default(),
         unpinch: repairs.unpinch.then(|| Unpincher::new(n_out, MAX_VERTICES)),
+        dropped: Vec::new(),
     };
     // Batch k + 1 is triangulated (in parallel) while batch k is filtered
     // and written: the same steps in the same order, overlapped.
@@ -546,14 +583,15 @@ fn triangulate_all(
     }
     writer.stats.cap_flips = writer.caps.count;
     writer.stats.pockets_closed = writer.pockets.count;
+    let dropped = std::mem::take(&mut writer.dropped);
     let Some(mut unpinch) = writer.unpinch.take() else {
-        return Ok(Vec::new());
+        return Ok((Vec::new(), dropped));
     };
     let spool = &mut *writer.spool;
     unpinch.finish(&mut |t| spool.push(t))?;
     writer.stats.unpinched = unpinch.count();
     writer.stats.vertices += unpinch.count();
-    Ok(unpinch.copies)
+    Ok((unpinch.copies, dropped))
 }
 
 /// Triangulates the batch of slabs from `z0` into `parts` (in parallel when
@@ -597,6 +635,8 @@ struct BatchWriter<'a> {
     pockets: Pockets,
     /// The window written triangles pass through (`RepairParams::unpinch`).
     unpinch: Option<Unpincher>,
+    /// Corners of the triangles fold removal dropped.
+    dropped: Vec<u32>,
 }
 
 impl BatchWriter<'_> {
@@ -641,7 +681,7 @@ impl BatchWriter<'_> {
                 break;
             };
             repairs.forget_before(part.z, &mut self.written);
-            let kept = slab_survivors(&part, repairs.same, self.stats, folds);
+            let kept = slab_survivors(&part, repairs.same, self.stats, folds, &mut self.dropped);
             self.stats.triangles += kept.len() as u64;
             let spool = &mut *self.spool;
             match self.unpinch.as_mut() {
@@ -786,6 +826,7 @@ fn slab_survivors(
     same: &mut SameVertexTriangles,
     stats: &mut FinalStats,
     folds: bool,
+    dropped: &mut Vec<u32>,
 ) -> Vec<[u32; 3]> {
     let mut kept = Vec::with_capacity(part.triangles.len());
     stats.degenerate_removed += part.degenerate;
@@ -801,7 +842,10 @@ fn slab_survivors(
         match fate {
             Fate::Write => kept.push(out),
             Fate::Duplicate => stats.duplicate_removed += 1,
-            Fate::Cancelled => stats.fold_removed += 1,
+            Fate::Cancelled => {
+                stats.fold_removed += 1;
+                dropped.extend(out);
+            }
         }
     }
     kept
@@ -921,8 +965,8 @@ fn out_of_window(q: &QuadRecord, id: u64, z: usize) -> Error {
     ))
 }
 
-/// Sweep 2a: the vertices not merged away, in id order, with the merge map's
-/// class overrides, then a copy of each output vertex in `copies` (in that
+/// Sweep 2a: the vertices not merged away and not `orphans` (output ids,
+/// sorted), in id order, with the merge map's class overrides, then a copy of each output vertex in `copies` (in that
 /// order; see `unpinch.rs`). A flipped cap's apex keeps its MERGESHARP
 /// class: the class tells the geometry, never what a count needs (marking it
 /// sharp changed the sweep's degree error by 0.7 %).
@@ -930,6 +974,7 @@ fn write_vertices(
     store: &dyn SlabRecords,
     map: &MergeMap,
     copies: &[u32],
+    orphans: &[u32],
     sink: &mut dyn MeshSink,
 ) -> Result<()> {
     let mut merged = map.sources().peekable();
@@ -951,7 +996,9 @@ fn write_vertices(
             };
             if merged.next_if_eq(&id).is_none() {
                 let pos = map.moved_to(id).unwrap_or(v.pos);
-                sink.vertex(pos, class)?;
+                if orphans.binary_search(&(out_id as u32)).is_err() {
+                    sink.vertex(pos, class)?;
+                }
                 while let Some((_, k)) = wanted.next_if(|w| u64::from(w.0) == out_id) {
                     copied[k] = Some((pos, class));
                 }
@@ -1049,8 +1096,8 @@ impl TriangleSpool {
         }
     }
 
-    /// Finishes the stream and feeds its `n` triangles to `sink`.
-    fn replay(&mut self, n: u64, sink: &mut dyn MeshSink) -> Result<()> {
+    /// Finishes the stream: no triangle can be pushed after it.
+    fn finish(&mut self) -> Result<()> {
         let path = self.file.path().to_path_buf();
         let io = |e| Error::io(&path, e);
         let enc = self.encoder.take().ok_or_else(|| self.closed())?;
@@ -1059,6 +1106,20 @@ impl TriangleSpool {
             .map_err(io)?
             .into_inner()
             .map_err(|e| io(e.into_error()))?;
+        Ok(())
+    }
+
+    /// Feeds the first `n` triangles of the finished stream to `f`, from the
+    /// start (it can be read more than once).
+    fn for_each(&self, n: u64, f: &mut dyn FnMut([u32; 3]) -> Result<()>) -> Result<()> {
+        let path = self.file.path().to_path_buf();
+        let io = |e| Error::io(&path, e);
+        if self.encoder.is_some() {
+            return Err(Error::Other(format!(
+                "{}: triangle stream read before it was finished",
+                path.display()
+            )));
+        }
         let mut handle = self.file.file().try_clone().map_err(io)?;
         handle.seek(SeekFrom::Start(0)).map_err(io)?;
         let dec = zstd::Decoder::new(BufReader::new(handle)).map_err(io)?;
@@ -1067,7 +1128,7 @@ impl TriangleSpool {
         for _ in 0..n {
             dec.read_exact(&mut rec).map_err(io)?;
             let w = |k: usize| u32::from_le_bytes([rec[k], rec[k + 1], rec[k + 2], rec[k + 3]]);
-            sink.triangle([w(0), w(4), w(8)])?;
+            f([w(0), w(4), w(8)])?;
         }
         Ok(())
     }

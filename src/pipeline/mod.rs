@@ -187,6 +187,8 @@ pub struct MeshCounts {
     /// Merged vertices copied for a second fan of triangles (two sheets merged
     /// onto one edge, which had four triangles).
     pub unpinched: u64,
+    /// Vertices left out because fold removal took their last triangles.
+    pub orphans_removed: u64,
     /// Active cubes (cubes with a bipolar edge).
     pub active_cubes: u64,
     /// DMC vertices before merging.
@@ -552,6 +554,7 @@ fn final_pass(
     report.mesh.pockets_closed = fin.pockets_closed;
     report.mesh.resplits = fin.resplits;
     report.mesh.unpinched = fin.unpinched;
+    report.mesh.orphans_removed = fin.orphans_removed;
     report.mesh.sharp_edge_vertices = counting.edge;
     report.mesh.sharp_corner_vertices = counting.corner;
     report.timings_s.merge_write = t_fin.elapsed().as_secs_f64();
