@@ -12,6 +12,9 @@
 //!    merge targets lie within ±1 slab of the merged cube).
 //! 2. **Write.** `begin(counts)`, then the vertices that were not merged away
 //!    (decoded slab by slab from the store), then the triangles from the stream.
+//!    Between the two, when fold removal dropped triangles, one more read of
+//!    the stream finds the vertices those took the last triangles of; they are
+//!    not written ([`FinalStats::orphans_removed`]).
 //!
 //! Output vertex ids are compact: a vertex merged away is dropped, and a kept
 //! vertex's output id is its id minus the number of merged ids below it.
