@@ -8,17 +8,8 @@ use common::{run, run_for_report};
 use serde_json::Value;
 use std::path::Path;
 
-/// ScalarTest over the whole 5×5×5 box, without the curvature share and the
-/// minimum plane count (the defaults before session 10): the cases found then
-/// keep, with it, the phenomenon their test guards.
-const BOX: [&str; 6] = [
-    "--scalar-ball",
-    "0",
-    "--max-curvature-share",
-    "0",
-    "--min-sharp-planes",
-    "0",
-];
+/// The box window of the defaults before session 10 ([`common::BOX_WINDOW`]).
+const BOX: [&str; 6] = common::BOX_WINDOW;
 
 /// Synthesises `synth` args into `dir`, extracts with `extra`, returns the
 /// report's `sharp_graph.truth` and `parameters`.
@@ -505,24 +496,17 @@ fn the_fold_dump_lists_every_folded_triangle() {
     let iso = std::fs::read_to_string(p("plate.json")).unwrap();
     let iso: Value = serde_json::from_str(&iso).unwrap();
     let iso = iso["isovalue"].to_string();
-    let out = common::crease()
-        .args([
-            "extract",
-            &p("plate.nhdr"),
-            "--iso",
-            &iso,
-            "-o",
-            &p("d.ply"),
-        ])
-        .args(["--truth", &p("plate.json"), "--quiet"])
-        .env("CREASE_DUMP_FOLDS", &dump)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let extract = [
+        "extract",
+        &p("plate.nhdr"),
+        "--iso",
+        &iso,
+        "-o",
+        &p("d.ply"),
+    ];
+    let truth = p("plate.json");
+    let args = [&extract[..], &["--truth", &truth, "--quiet"]].concat();
+    common::run_ok_env(&args, &[("CREASE_DUMP_FOLDS", dump.as_os_str())]);
     let text = std::fs::read_to_string(&dump).unwrap();
     let vertices = report["mesh"]["vertices"].as_u64().unwrap();
     let lines: Vec<Vec<u64>> = text

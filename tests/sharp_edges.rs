@@ -712,14 +712,7 @@ fn corner_completion_finds_the_corners_no_cube_classed() {
     assert_eq!(r["sharp_graph"]["degree"]["3"], 8, "{}", r["sharp_graph"]);
     assert_eq!(r["sharp_graph"]["degree_error"], 0);
     // The box window as it was, without the plane minimum either.
-    let boxed = [
-        "--scalar-ball",
-        "0",
-        "--max-curvature-share",
-        "0",
-        "--min-sharp-planes",
-        "0",
-    ];
+    let boxed = common::BOX_WINDOW;
     let r = extract(&boxed);
     let s = &r["sharp_graph"];
     assert_eq!(r["selection"]["completed_corners"], 4, "{}", r["selection"]);

@@ -477,6 +477,14 @@ fn cover_block(
 mod tests {
     use super::*;
 
+    /// The defaults, covering only around selected cubes (the paper's cover).
+    fn cube_cover_only() -> SelectParams {
+        SelectParams {
+            cover_around_point: false,
+            ..SelectParams::default()
+        }
+    }
+
     fn cand(vertex: u64, cube: [u32; 3], corner: bool, linf: f32) -> SharpCandidate {
         let unit_pos = [
             cube[0] as f32 + 0.5,
@@ -593,10 +601,7 @@ mod tests {
         // joins its cover instead of becoming a second corner beside it.
         // Covers around cubes only: around a's point the cover would take b's
         // cube before b is looked at.
-        let cube_cover = SelectParams {
-            cover_around_point: false,
-            ..SelectParams::default()
-        };
+        let cube_cover = cube_cover_only();
         let mut t = SharpVertexTable::new();
         let mut a = cand(1, [10, 10, 10], true, 1.4);
         a.unit_pos = [12.0, 10.5, 10.5];
@@ -644,14 +649,7 @@ mod tests {
         let mut t = SharpVertexTable::new();
         t.push(c);
         let on = select(&t, DIMS, &SelectParams::default());
-        let off = select(
-            &t,
-            DIMS,
-            &SelectParams {
-                cover_around_point: false,
-                ..SelectParams::default()
-            },
-        );
+        let off = select(&t, DIMS, &cube_cover_only());
         let key = |x| cube_key([x, 11, 9], DIMS);
         for x in [12, 13] {
             assert_eq!(on.cover.get(&key(x)), Some(&1));

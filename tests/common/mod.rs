@@ -22,10 +22,32 @@ pub fn run(args: &[&str]) -> Output {
         .expect("the crease binary runs")
 }
 
+/// ScalarTest over the whole 5×5×5 box, without the curvature share and the
+/// minimum plane count (the defaults before session 10): tests of cases found
+/// then pin it, so each keeps the phenomenon it guards.
+pub const BOX_WINDOW: [&str; 6] = [
+    "--scalar-ball",
+    "0",
+    "--max-curvature-share",
+    "0",
+    "--min-sharp-planes",
+    "0",
+];
+
 /// Runs crease with `args`, which must succeed (else the test fails with its
 /// stderr), and returns its output.
 pub fn run_ok(args: &[&str]) -> Output {
-    let out = run(args);
+    run_ok_env(args, &[])
+}
+
+/// [`run_ok`] with extra environment variables.
+pub fn run_ok_env(args: &[&str], env: &[(&str, &std::ffi::OsStr)]) -> Output {
+    let out = crease()
+        .args(args)
+        .envs(env.iter().copied())
+        .stdin(Stdio::null())
+        .output()
+        .expect("the crease binary runs");
     assert!(
         out.status.success(),
         "crease {}: {}",
