@@ -12,9 +12,9 @@
 //!    merge targets lie within ±1 slab of the merged cube).
 //! 2. **Write.** `begin(counts)`, then the vertices that were not merged away
 //!    (decoded slab by slab from the store), then the triangles from the stream.
-//!    Between the two, when fold removal dropped triangles, one more read of
-//!    the stream finds the vertices those took the last triangles of; they are
-//!    not written ([`FinalStats::orphans_removed`]).
+//!    Between the two, when fold removal dropped triangles or merging collapsed
+//!    some, one more read of the stream finds the vertices those took the last
+//!    triangles of; they are not written ([`FinalStats::orphans_removed`]).
 //!
 //! Output vertex ids are compact: a vertex merged away is dropped, and a kept
 //! vertex's output id is its id minus the number of merged ids below it.
@@ -112,7 +112,8 @@ pub struct FinalStats {
     /// merged onto one edge; see `unpinch.rs`); each adds a vertex.
     pub unpinched: u64,
     /// Vertices not written because no triangle is left on them: the last
-    /// triangles of a vertex were a zero-area fold that fold removal dropped.
+    /// triangles of a vertex were a zero-area fold that fold removal dropped,
+    /// or every quad of an unmerged vertex collapsed onto merged neighbours.
     pub orphans_removed: u64,
 }
 
@@ -320,10 +321,11 @@ pub(crate) fn finalize_on(
     Ok(stats)
 }
 
-/// The vertices of `dropped` (corners of the triangles fold removal dropped,
-/// the only way a vertex can lose its last triangle) that no written triangle
-/// uses, sorted: they are left out of the output. One more read of the
-/// triangle stream, only when something was dropped.
+/// The vertices of `dropped` (corners of the triangles fold removal dropped
+/// and of the quads that lost a triangle as degenerate, the two ways a vertex
+/// can lose its last triangle) that no written triangle uses, sorted: they
+/// are left out of the output. One more read of the triangle stream, only
+/// when something was dropped.
 fn orphans(tri: &TriangleSpool, n: u64, mut dropped: Vec<u32>) -> Result<Vec<u32>> {
     if dropped.is_empty() {
         return Ok(dropped);
@@ -373,6 +375,9 @@ struct SlabTriangles {
     z: usize,
     triangles: Vec<([u32; 3], bool)>,
     degenerate: u64,
+    /// The corners of its quads that lost a triangle as degenerate (a vertex
+    /// whose quads all collapsed onto merged neighbours keeps no triangle).
+    lost_corners: Vec<u32>,
     /// Its caps (see `caps.rs`).
     caps: Vec<Cap>,
     /// (edge key, triangle) for every edge joining two sharp vertices.
@@ -833,6 +838,7 @@ fn slab_survivors(
 ) -> Vec<[u32; 3]> {
     let mut kept = Vec::with_capacity(part.triangles.len());
     stats.degenerate_removed += part.degenerate;
+    dropped.extend(&part.lost_corners);
     for (i, &(out, touches_target)) in part.triangles.iter().enumerate() {
         if out == REMOVED {
             continue;
@@ -870,6 +876,8 @@ fn triangulate_slab(
     for q in &quads {
         triangulate_one(q, z, map, window, &mut out)?;
     }
+    out.lost_corners.sort_unstable();
+    out.lost_corners.dedup();
     Ok(out)
 }
 
@@ -900,6 +908,11 @@ fn triangulate_one(
     };
     let compact = ids.map(|id| (id - map.merged_below(id)) as u32);
     let target = ids.map(|id| map.is_target(id));
+    if split.count() < 2 {
+        // A merge target keeps its fan; the others may have lost their last.
+        let lost = (0..4).filter(|&k| !target[k]).map(|k| compact[k]);
+        out.lost_corners.extend(lost);
+    }
     let touches = target.iter().any(|&t| t);
     if let (QuadSplit::Two(ts), true) = (&split, touches) {
         out.split_quads.push(SplitQuad {
