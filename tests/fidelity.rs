@@ -9,7 +9,8 @@ use serde_json::Value;
 use std::path::Path;
 
 /// The box window of the defaults before session 10 ([`common::BOX_WINDOW`]).
-const BOX: [&str; 6] = common::BOX_WINDOW;
+const BOX: [&str; 8] = common::BOX_WINDOW;
+const CENTRAL: [&str; 2] = common::CENTRAL_DIRECTIONS;
 
 /// Synthesises `synth` args into `dir`, extracts with `extra`, returns the
 /// report's `sharp_graph.truth` and `parameters`.
@@ -431,8 +432,10 @@ fn cubes_around_a_far_point_join_its_cover() {
     let synth = DRILLED_PLATE;
     let folded = |r: &Value| r["sharp_graph"]["truth"]["surface"]["folded_triangles"].as_u64();
     let edges = |r: &Value| r["sharp_graph"]["mesh_edges"].clone();
-    let cube_only = case_report(dir.path(), "plate", &synth, &["--no-point-cover"]);
-    let around = case_report(dir.path(), "plate", &synth, &[]);
+    // Found before the erf fit (which leaves fewer folds to cover), pinned.
+    let cube_only_args = [&CENTRAL[..], &["--no-point-cover"]].concat();
+    let cube_only = case_report(dir.path(), "plate", &synth, &cube_only_args);
+    let around = case_report(dir.path(), "plate", &synth, &CENTRAL);
     assert_eq!(
         cube_only["parameters"]["select"]["cover_around_point"],
         false
@@ -472,9 +475,11 @@ fn every_extra_fan_around_a_merged_vertex_is_unpinched() {
         "f32",
     ];
     let edges = |r: &Value| r["sharp_graph"]["mesh_edges"].clone();
-    let pinched = case_report(dir.path(), "plate", &synth, &["--no-unpinch"]);
+    // Found before the erf fit, pinned so the case keeps its pinch.
+    let no_unpinch = [&CENTRAL[..], &["--no-unpinch"]].concat();
+    let pinched = case_report(dir.path(), "plate", &synth, &no_unpinch);
     assert!(edges(&pinched)["non_manifold_edges"].as_u64().unwrap() > 0);
-    let fixed = case_report(dir.path(), "plate", &synth, &[]);
+    let fixed = case_report(dir.path(), "plate", &synth, &CENTRAL);
     assert!(fixed["mesh"]["unpinched"].as_u64().unwrap() >= 2);
     assert_eq!(edges(&fixed)["non_manifold_edges"], 0, "{}", edges(&fixed));
     assert_eq!(edges(&fixed)["boundary_edges"], 0, "{}", edges(&fixed));
@@ -547,9 +552,11 @@ fn edges_seen_by_few_planes_are_smooth() {
     assert!(f(&t, "edge_length_share") >= f(&a, "edge_length_share"));
 }
 
-/// A rotated block (the deviation tests' mesh) where fold removal drops the
-/// last two triangles of a vertex (a zero-area fold around it): the vertex is
-/// left out of the output, so every vertex written lies on a triangle.
+/// A rotated block (the deviation tests' mesh) where a vertex loses its last
+/// triangles (with central directions: a zero-area fold that fold removal
+/// drops; with the erf fit: every quad of an unmerged vertex collapses onto
+/// merged neighbours): the vertex is left out of the output, so every vertex
+/// written lies on a triangle — with either directions.
 #[test]
 fn a_vertex_without_triangles_is_not_written() {
     let dir = tempfile::tempdir().unwrap();
@@ -572,26 +579,30 @@ fn a_vertex_without_triangles_is_not_written() {
         &p(&mesh),
         "--quiet",
     ];
-    let r = run_for_report(
-        &[&extract[..], &["--report", &p(&report)]].concat(),
-        &report,
-    );
-    assert!(
-        r["mesh"]["orphans_removed"].as_u64().unwrap() >= 1,
-        "{}",
-        r["mesh"]
-    );
-    let mut ply = crease::mesh::PlyReader::open(&mesh).unwrap();
-    let mut n = 0usize;
-    while ply.next_vertex().unwrap().is_some() {
-        n += 1;
-    }
-    let mut used = vec![false; n];
-    while let Some(t) = ply.next_triangle().unwrap() {
-        for v in t {
-            used[v as usize] = true;
+    let report_arg = p(&report);
+    for directions in [&[][..], &CENTRAL[..]] {
+        let args = [&extract[..], directions, &["--report", &report_arg]].concat();
+        let r = run_for_report(&args, &report);
+        assert!(
+            r["mesh"]["orphans_removed"].as_u64().unwrap() >= 1,
+            "{directions:?}: {}",
+            r["mesh"]
+        );
+        let mut ply = crease::mesh::PlyReader::open(&mesh).unwrap();
+        let mut n = 0usize;
+        while ply.next_vertex().unwrap().is_some() {
+            n += 1;
         }
+        let mut used = vec![false; n];
+        while let Some(t) = ply.next_triangle().unwrap() {
+            for v in t {
+                used[v as usize] = true;
+            }
+        }
+        assert_eq!(n as u64, r["mesh"]["vertices"].as_u64().unwrap());
+        assert!(
+            used.iter().all(|&u| u),
+            "{directions:?}: a vertex without a triangle"
+        );
     }
-    assert_eq!(n as u64, r["mesh"]["vertices"].as_u64().unwrap());
-    assert!(used.iter().all(|&u| u), "a vertex without a triangle");
 }

@@ -651,7 +651,45 @@ fn paper_params() -> GradParams {
     GradParams {
         world_window: false,
         scalar_ball: 0.0,
+        erf_fit: false,
         ..GradParams::default()
+    }
+}
+
+/// `GradParams::erf_fit` (the default's directions): where central
+/// differences lean toward the axes — faces steep to 1.5-unit slices with a
+/// point spread of 0.7, the case that misses (B) above, and the box and
+/// flange at the same spacing — the same reliable gradients, pointed by the
+/// blurred-step fit, meet (B) and stay within (A), and fewer of them are more
+/// than 5° off than with central differences.
+#[test]
+fn fitted_directions_meet_the_5_degree_criterion_where_central_differences_lean() {
+    for (name, spec) in [
+        (
+            "cylinder",
+            spec(Shape::Cylinder, [30.0, 20.0, 0.0], 0.7, ANISO),
+        ),
+        ("box", spec(Shape::Box, [45.0, 45.0, 0.0], 0.7, ANISO)),
+        ("flange", spec(Shape::Flange, [25.0, 40.0, 0.0], 0.7, ANISO)),
+    ] {
+        let probe = SynthVolume::new(&spec).expect("valid synth spec");
+        let edges = SharpEdges::new(&spec, probe.grid());
+        let central = measure(&spec, &compute(&spec, &paper_params()), &edges);
+        let fitted_params = GradParams {
+            erf_fit: true,
+            ..paper_params()
+        };
+        let fitted = measure(&spec, &compute(&spec, &fitted_params), &edges);
+        eprintln!("{name}: central differences: {}", central.line());
+        eprintln!("{name}: erf fit:             {}", fitted.line());
+        assert_eq!(fitted.reliable, central.reliable, "{name}: same tests");
+        assert!(fitted.max_angle <= MAX_ANGLE_DEG, "{name}: {fitted:?}");
+        assert!(
+            fitted.share_over_5() <= MAX_SHARE_OVER_5,
+            "{name}: {:.3} % over 5°",
+            100.0 * fitted.share_over_5()
+        );
+        assert!(fitted.over_5 < central.over_5.max(1), "{name}");
     }
 }
 

@@ -254,6 +254,7 @@ impl Extractor {
         let p = &mut self.params;
         p.grad.world_window = false;
         p.grad.scalar_ball = 0.0;
+        p.grad.erf_fit = false;
         p.position.sv_threshold = 0.1;
         p.position.smooth_far_dist = p.position.far_dist;
         p.position.plane_offset = PlaneOffset::Vertex;

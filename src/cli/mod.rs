@@ -266,6 +266,20 @@ pub struct GradArgs {
     /// at coarse z (with --max-curvature-share 0; docs/fidelity.md item 13).
     #[arg(long, default_value_t = crate::grad::GradParams::default().scalar_ball)]
     pub scalar_ball: f64,
+    /// Directions of reliable gradients: erf = fitted to a blurred step through
+    /// the 3×3×3 samples (exact where coarse slices make central differences
+    /// lean toward the axes); central = the central difference's (the paper).
+    #[arg(long, value_enum, default_value = "erf")]
+    pub gradient_direction: GradientDirectionArg,
+}
+
+/// `--gradient-direction` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum GradientDirectionArg {
+    /// Fitted to the blurred-step model (default).
+    Erf,
+    /// The central difference's, as in the paper.
+    Central,
 }
 
 /// `--scalar-window` values.
@@ -302,6 +316,7 @@ impl GradArgs {
             },
             world_window: self.scalar_window == ScalarWindowArg::World,
             scalar_ball: self.scalar_ball,
+            erf_fit: self.gradient_direction == GradientDirectionArg::Erf,
         };
         p.validate()?;
         Ok(p)

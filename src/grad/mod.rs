@@ -78,6 +78,7 @@
 mod angle_test;
 mod block;
 mod central;
+mod erf_fit;
 mod scalar_test;
 mod stage;
 
@@ -152,6 +153,13 @@ pub struct GradParams {
     /// Radius 2.83 (drops only the (2,2,·) corners): 972 on seed 1, 7
     /// non-manifold edges before unpinching; 2.0 / 2.3 lose corners.
     pub scalar_ball: f64,
+    /// A reliable gradient's direction from the blurred-step model of its
+    /// 3×3×3 samples (true, the default; false = the central difference's,
+    /// the paper and `--paper`). Central differences lean toward the grid's
+    /// axes where a spacing is not small against the point spread (coarse
+    /// slices); see the `erf_fit` module. The magnitude and the tests are
+    /// unchanged.
+    pub erf_fit: bool,
 }
 
 impl Default for GradParams {
@@ -166,6 +174,7 @@ impl Default for GradParams {
             mode: GradientMode::Reliable,
             world_window: true,
             scalar_ball: 2.5,
+            erf_fit: true,
         }
     }
 }

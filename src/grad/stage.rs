@@ -17,6 +17,7 @@
 use super::angle_test::{agree_counts_row, angle_test, widen, AngleRule, GradRow};
 use super::block::{Cube, Scalars};
 use super::central::{central_at, central_rows, to_world};
+use super::erf_fit::erf_fit_direction;
 use super::scalar_test::{scalar_test, ScalarRule, ScalarScratch};
 use super::{GradOutcome, GradParams, GradStats, GradientMode};
 use crate::error::{Error, Result};
@@ -34,6 +35,9 @@ pub(crate) struct Consts {
     /// Scalar slices read either side of z ([`GradParams::reach`]).
     pub reach: usize,
     pub spacing: [f64; 3],
+    /// Directions of reliable gradients from the blurred-step fit
+    /// ([`GradParams::erf_fit`]; never for plain central differences).
+    pub erf_fit: bool,
 }
 
 impl Consts {
@@ -64,6 +68,7 @@ impl Consts {
             mode: params.mode,
             reach: params.reach(),
             spacing: grid.spacing,
+            erf_fit: params.erf_fit && params.mode == GradientMode::Reliable,
         })
     }
 }
@@ -127,12 +132,37 @@ pub(crate) fn decide(
 }
 
 /// The output value for an outcome: the world gradient if kept, else zero.
+/// With [`Consts::erf_fit`] a kept gradient takes the direction `fitted`
+/// gives (if any, and not against it) at its own magnitude.
 #[inline]
-fn output(g: [f32; 3], outcome: GradOutcome, c: &Consts) -> [f32; 3] {
+fn output(
+    g: [f32; 3],
+    outcome: GradOutcome,
+    c: &Consts,
+    fitted: impl FnOnce() -> Option<[f64; 3]>,
+) -> [f32; 3] {
     match outcome {
-        GradOutcome::Reliable => to_world(g, c.spacing),
+        GradOutcome::Reliable => {
+            let w = to_world(g, c.spacing);
+            match c.erf_fit.then(fitted).flatten() {
+                Some(d) => oriented(w, d),
+                None => w,
+            }
+        }
         _ => [0.0; 3],
     }
+}
+
+/// `w`'s magnitude along unit direction `d`; `w` itself where `d` points
+/// against it (the fit is then not of this gradient's face).
+fn oriented(w: [f32; 3], d: [f64; 3]) -> [f32; 3] {
+    let w64 = w.map(f64::from);
+    let dot = w64[0] * d[0] + w64[1] * d[1] + w64[2] * d[2];
+    if dot <= 0.0 {
+        return w;
+    }
+    let mag = (w64[0] * w64[0] + w64[1] * w64[1] + w64[2] * w64[2]).sqrt();
+    d.map(|c| (c * mag) as f32)
 }
 
 /// The single-vertex path: central differences computed from the scalars.
@@ -171,7 +201,8 @@ pub(crate) fn vertex_from_scalars(
         )
     };
     let outcome = decide(g, agreeing, predicting, c);
-    (output(g, outcome, c), outcome)
+    let fitted = || erf_fit_direction(sc, (i, j), c.scalar.radii, c.spacing);
+    (output(g, outcome, c, fitted), outcome)
 }
 
 /// One slot of the central-difference ring: slice `z`'s τ-space gradients,
@@ -523,7 +554,8 @@ impl SliceCtx<'_> {
                 };
                 let outcome = decide(g, agreeing, predicting, c);
                 stats.record(outcome);
-                output(g, outcome, c)
+                let fitted = || erf_fit_direction(&self.scalars, (i, j), c.scalar.radii, c.spacing);
+                output(g, outcome, c, fitted)
             };
             match mask {
                 // Only the masked vertices; the others are zero.

@@ -110,6 +110,14 @@ fn defaults_are_the_papers_and_validate() {
     }
 }
 
+/// The paper's directions (central differences, not the erf fit).
+fn central_directions() -> GradParams {
+    GradParams {
+        erf_fit: false,
+        ..GradParams::default()
+    }
+}
+
 /// s = a·x + b·y + c·z in world units, spacing (1, 1, 1.5): every vertex with at
 /// least 4 on-grid neighbours passes both tests with the exact gradient.
 #[test]
@@ -119,7 +127,7 @@ fn linear_field_is_reliable_and_exact() {
     let w = window_of(&grid, |i, j, k| {
         a * i as f32 + b * j as f32 + c * 1.5 * k as f32
     });
-    let (out, stats) = all_slices(&grid, &GradParams::default(), 1, &w, None);
+    let (out, stats) = all_slices(&grid, &central_directions(), 1, &w, None);
     let [nx, ny, nz] = grid.dims;
     for k in 0..nz {
         for j in 0..ny {
@@ -144,7 +152,7 @@ fn linear_field_is_reliable_and_exact() {
 fn crease_vertices_fail_and_far_vertices_pass() {
     let grid = Grid::new([16, 16, 8], [1.0; 3]);
     let w = window_of(&grid, |i, j, k| (i.min(j) + k) as f32);
-    let p = GradParams::default();
+    let p = central_directions();
     let [nx, ny, nz] = grid.dims;
     for k in 0..nz {
         for j in 0..ny {
@@ -777,4 +785,20 @@ fn a_ball_window_skips_the_box_corners_and_nothing_else() {
             }
         }
     }
+}
+
+/// GradParams::erf_fit on a field that is no blurred step (a linear ramp):
+/// a plain linear fit is closer than the probit plane, so the fit declines
+/// and every gradient is the exact central difference, as without it.
+#[test]
+fn the_erf_fit_leaves_a_linear_fields_gradients_exact() {
+    let grid = Grid::new([9, 8, 7], [1.0, 1.0, 1.5]);
+    let w = window_of(&grid, |i, j, k| {
+        0.25 * i as f32 - 0.5 * j as f32 + 0.75 * 1.5 * k as f32
+    });
+    let (fitted, stats) = all_slices(&grid, &GradParams::default(), 1, &w, None);
+    let (exact, exact_stats) = all_slices(&grid, &central_directions(), 1, &w, None);
+    assert_eq!(stats, exact_stats);
+    assert_eq!(fitted, exact);
+    assert!(stats.reliable > 300);
 }

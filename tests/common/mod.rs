@@ -23,16 +23,23 @@ pub fn run(args: &[&str]) -> Output {
 }
 
 /// ScalarTest over the whole 5×5×5 box, without the curvature share and the
-/// minimum plane count (the defaults before session 10): tests of cases found
-/// then pin it, so each keeps the phenomenon it guards.
-pub const BOX_WINDOW: [&str; 6] = [
+/// minimum plane count, directions from central differences (the defaults
+/// before session 10): tests of cases found then pin it, so each keeps the
+/// phenomenon it guards.
+pub const BOX_WINDOW: [&str; 8] = [
     "--scalar-ball",
     "0",
     "--max-curvature-share",
     "0",
     "--min-sharp-planes",
     "0",
+    "--gradient-direction",
+    "central",
 ];
+
+/// Gradient directions from central differences (the defaults before
+/// session 12, when the erf fit came): tests of cases found before pin it.
+pub const CENTRAL_DIRECTIONS: [&str; 2] = ["--gradient-direction", "central"];
 
 /// Runs crease with `args`, which must succeed (else the test fails with its
 /// stderr), and returns its output.
