@@ -22,7 +22,7 @@
 //! plateaus of a wide blur, and where it does not, the central samples stay
 //! near the middle of the range where the probit is nearly linear. Samples
 //! within 2 % of either end carry no shape and are left out, the others are
-//! weighted by φ(y)², as the probit amplifies noise by 1/φ(y). On the same
+//! weighted by about φ(y)² (as (u(1 − u))²), as the probit amplifies noise by 1/φ(y). On the same
 //! sphere (with the checks below) the median error drops from 2.5° to 0.8°
 //! (3.1° → 1.5° with 2.6 % noise in u8), latitude 60–75° from 12.7° to 0.5°
 //! (4.3°); on a flange at 1,1,1.5 none of the reliable gradients is more than
@@ -64,18 +64,20 @@ pub(crate) fn erf_fit_direction(
 ) -> Option<[f64; 3]> {
     let [nx, ny, _] = sc.dims();
     let span = |c: usize, r: usize, n: usize| c.saturating_sub(r)..=(c + r).min(n - 1);
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    // f32 comparisons (a NaN sample never becomes an end), which vectorise.
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
     let rz = radii[2] as isize;
     for dz in -rz..=rz {
         let Some(slice) = sc.slice(dz) else { continue };
         for y in span(j, radii[1], ny) {
             let row = &slice[y * nx..(y + 1) * nx];
             for &s in &row[span(i, radii[0], nx)] {
-                lo = lo.min(s as f64);
-                hi = hi.max(s as f64);
+                lo = if s < lo { s } else { lo };
+                hi = if s > hi { s } else { hi };
             }
         }
     }
+    let (lo, hi) = (lo as f64, hi as f64);
     // Offsets in smallest spacings: the direction is the world one, the
     // residuals come out in voxels.
     let hmin = spacing.iter().copied().fold(f64::INFINITY, f64::min);
@@ -113,64 +115,102 @@ pub(crate) fn erf_fit_direction(
 /// where fewer than 4 samples carry shape, the plane misses them by more
 /// than [`MAX_RESIDUAL`], or a plain linear fit of the scalars is closer
 /// (a ramp, not a step: the central difference is exact there).
+///
+/// Both fits have the same design and weights, so they share one normal
+/// matrix and one factorisation; residuals come from the normal equations
+/// (Σw e² = Σw t² − βᵀAᵀWt), not from a second pass.
 fn fit(samples: &[([f64; 3], f64)], (lo, hi): (f64, f64)) -> Option<[f64; 3]> {
     let range = hi - lo;
     if !(range > 0.0 && range.is_finite()) {
         return None;
     }
-    let mut probits = [([0.0f64; 3], 0.0f64, 0.0f64); 27];
-    let mut linear = probits;
-    let mut n = 0;
-    for &(x, s) in samples.iter().take(27) {
+    // The normal matrix's upper triangle: xx xy xz x, yy yz y, zz z, 1.
+    let mut upper = [0.0f64; 10];
+    let (mut probit_sums, mut ramp_sums) = (Sums::default(), Sums::default());
+    let mut used = 0;
+    for &(x, s) in samples {
         let u = (s - lo) / range;
         if !(PLATEAU..=1.0 - PLATEAU).contains(&u) {
             continue;
         }
         let y = probit(u);
-        // φ(y)²: the probit amplifies noise by 1/φ(y).
-        let w = (-y * y).exp();
-        probits[n] = (x, y, w);
-        linear[n] = (x, u, w);
-        n += 1;
+        // ≈ φ(y)² (the probit amplifies noise by 1/φ(y)): φ(Φ⁻¹(u)) is close
+        // to 1.6·u(1 − u) over the samples kept, without an exp per sample.
+        let w = {
+            let q = u * (1.0 - u);
+            q * q
+        };
+        let [wx, wy, wz] = x.map(|c| w * c);
+        let terms = [
+            wx * x[0],
+            wx * x[1],
+            wx * x[2],
+            wx,
+            wy * x[1],
+            wy * x[2],
+            wy,
+            wz * x[2],
+            wz,
+            w,
+        ];
+        for (acc, t) in upper.iter_mut().zip(terms) {
+            *acc += t;
+        }
+        probit_sums.add([wx, wy, wz, w], y);
+        ramp_sums.add([wx, wy, wz, w], u);
+        used += 1;
     }
-    let (beta, residual) = weighted_plane(&probits[..n])?;
+    if used < 4 {
+        return None;
+    }
+    let [xx, xy, xz, x1, yy, yz, y1, zz, z1, n1] = upper;
+    #[rustfmt::skip]
+    let m = nalgebra::Matrix4::new(
+        xx, xy, xz, x1,
+        xy, yy, yz, y1,
+        xz, yz, zz, z1,
+        x1, y1, z1, n1,
+    );
+    let chol = m.cholesky()?;
+    let (beta, residual) = probit_sums.solve(&chol)?;
     if residual > MAX_RESIDUAL {
         return None;
     }
-    let (_, ramp_residual) = weighted_plane(&linear[..n])?;
-    if ramp_residual < residual {
-        return None;
-    }
-    Some(beta)
+    let (_, ramp_residual) = ramp_sums.solve(&chol)?;
+    (ramp_residual >= residual).then_some(beta)
 }
 
-/// Weighted least squares t ≈ β·x + c over (x, t, weight) triples: the unit
-/// β and the RMS residual as a distance along it (|t − fit| / |β|); `None`
-/// with fewer than 4 points or a singular or flat fit.
-fn weighted_plane(points: &[([f64; 3], f64, f64)]) -> Option<([f64; 3], f64)> {
-    if points.len() < 4 {
-        return None;
+/// The right-hand side of one weighted fit t ≈ β·x + c: Aᵀ W t, Σ w t², Σ w.
+#[derive(Default)]
+struct Sums {
+    atb: [f64; 4],
+    tt: f64,
+    w: f64,
+}
+
+impl Sums {
+    /// One sample of value `t`, given w·(x, y, z, 1).
+    fn add(&mut self, wa: [f64; 4], t: f64) {
+        for (acc, c) in self.atb.iter_mut().zip(wa) {
+            *acc += c * t;
+        }
+        self.tt += wa[3] * t * t;
+        self.w += wa[3];
     }
-    let mut m = nalgebra::Matrix4::<f64>::zeros();
-    let mut r = nalgebra::Vector4::<f64>::zeros();
-    for &(x, t, w) in points {
-        let a = nalgebra::Vector4::new(x[0], x[1], x[2], 1.0);
-        m += w * a * a.transpose();
-        r += w * t * a;
+
+    /// The unit β and the RMS residual as a distance along it
+    /// (|t − fit| / |β|); `None` for a flat or non-finite fit.
+    fn solve(&self, chol: &nalgebra::Cholesky<f64, nalgebra::U4>) -> Option<([f64; 3], f64)> {
+        let atb = nalgebra::Vector4::from(self.atb);
+        let b = chol.solve(&atb);
+        let len = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
+        if !(len > 0.0 && len.is_finite()) {
+            return None;
+        }
+        let sse = (self.tt - b.dot(&atb)).max(0.0);
+        let unit = [b[0] / len, b[1] / len, b[2] / len];
+        Some((unit, (sse / self.w).sqrt() / len))
     }
-    let b = m.lu().solve(&r)?;
-    let len = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
-    if !(len > 0.0 && len.is_finite()) {
-        return None;
-    }
-    let (mut sw, mut swe) = (0.0, 0.0);
-    for &(x, t, w) in points {
-        let e = t - (b[0] * x[0] + b[1] * x[1] + b[2] * x[2] + b[3]);
-        sw += w;
-        swe += w * e * e;
-    }
-    let unit = [b[0] / len, b[1] / len, b[2] / len];
-    Some((unit, (swe / sw).sqrt() / len))
 }
 
 /// Φ⁻¹(p) for 0 < p < 1: Acklam's rational approximation (relative error
