@@ -606,3 +606,43 @@ fn a_vertex_without_triangles_is_not_written() {
         );
     }
 }
+
+/// `--gradient-direction erf` (the default): on coarse slices central
+/// differences lean toward the grid's axes by an amount that depends on where
+/// the surface passes between the samples, and a smooth ellipsoid at spacing
+/// 1,1,1.5 (the sweep's seed 20261229, case 42) gets clumps of wrong normals
+/// that read as edges. With the fitted directions it has none, and the
+/// report says which directions were used.
+#[test]
+fn fitted_directions_keep_false_edges_off_a_smooth_solid_on_coarse_slices() {
+    let dir = tempfile::tempdir().unwrap();
+    let synth = [
+        "ellipsoid",
+        "--dims",
+        "64,64,43",
+        "--spacing",
+        "1,1,1.5",
+        "--rotate",
+        "20.432,25.5292,46.7966",
+        "--blur",
+        "0.715",
+        "--noise",
+        "2.15",
+        "--seed",
+        "881836087",
+        "--dtype",
+        "u8",
+    ];
+    let edges = |r: &Value| r["sharp_graph"]["edges"].as_u64().unwrap();
+    let central = case_report(dir.path(), "ellipsoid", &synth, &CENTRAL);
+    let fitted = case_report(dir.path(), "ellipsoid", &synth, &[]);
+    assert_eq!(central["parameters"]["gradient"]["erf_fit"], false);
+    assert_eq!(fitted["parameters"]["gradient"]["erf_fit"], true);
+    assert!(edges(&central) >= 4, "{}", central["sharp_graph"]);
+    assert_eq!(edges(&fitted), 0, "{}", fitted["sharp_graph"]);
+    // The same reliable gradients: only their directions differ.
+    assert_eq!(central["gradients"], fitted["gradients"]);
+    let mesh = |r: &Value| r["sharp_graph"]["mesh_edges"].clone();
+    assert_eq!(mesh(&fitted)["non_manifold_edges"], 0);
+    assert_eq!(mesh(&fitted)["boundary_edges"], 0);
+}

@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
 """Regenerates the README's fidelity tables: the sweep (tools/sweep.py) with the
-defaults, --paper, --gradient central and --method mc on the same cases, and the
+defaults, central-difference directions, the box window, --paper, --gradient
+central and --method mc on the same cases (one case per core at a time), and the
 real scans (engine, tooth, fandisk) with the defaults and --paper.
 
 Usage: tools/readme_tables.py [N SEED] [--from DIR] [--keep DIR]
    N SEED     the sweep's size and seed (default 200 20261219, the README's)
-   --from DIR read DIR/{defaults,paper,central,mc}.jsonl instead of sweeping
+   --from DIR read DIR/{defaults,central_dir,box,paper,central,mc}.jsonl instead of sweeping
    --keep DIR write those files there
 crease comes from $BIN (default target/release/crease). Prints Markdown.
 """
+import concurrent.futures
 import json
 import os
 import subprocess
@@ -20,9 +22,11 @@ sys.path.insert(0, os.path.join(ROOT, "tools"))
 import sweep  # noqa: E402
 
 BOX = ["--scalar-ball", "0", "--max-curvature-share", "0"]
-CONFIGS = [("defaults", []), ("box", BOX), ("paper", ["--paper"]),
+CONFIGS = [("defaults", []), ("central_dir", ["--gradient-direction", "central"]),
+           ("box", BOX), ("paper", ["--paper"]),
            ("central", ["--gradient", "central"]), ("mc", ["--method", "mc"])]
 LABELS = {"defaults": "crease (defaults)",
+          "central_dir": "`--gradient-direction central` (central-difference directions)",
           "box": "`--scalar-ball 0 --max-curvature-share 0` (box window)", "paper": "`--paper` (the published method)",
           "central": "`--gradient central` (no RELIABLEGRAD)", "mc": "`--method mc` (marching cubes)"}
 DATA = os.path.join(ROOT, "..", "shared", "data")
@@ -109,8 +113,9 @@ def main():
             rows = [json.loads(line) for line in open(os.path.join(src, f"{name}.jsonl"))]
         else:
             cases = [sweep.draw_case(seed, k, sweep.SHAPES) for k in range(n)]
-            with tempfile.TemporaryDirectory() as d:
-                rows = [sweep.run_case(binary, c, d, opts) for c in cases]
+            with tempfile.TemporaryDirectory() as d, \
+                    concurrent.futures.ThreadPoolExecutor(os.cpu_count() or 1) as pool:
+                rows = list(pool.map(lambda c: sweep.run_case(binary, c, d, opts), cases))
             if keep:
                 os.makedirs(keep, exist_ok=True)
                 with open(os.path.join(keep, f"{name}.jsonl"), "w") as f:

@@ -244,7 +244,8 @@ impl Extractor {
         self
     }
 
-    /// The paper's method as published (`--paper`): planes extrapolated from
+    /// The paper's method as published (`--paper`): gradient directions of
+    /// central differences, planes extrapolated from
     /// their vertices, ScalarTest in index units, unweighted smooth points and
     /// ranks, every plane of the neighbourhood, singular-value threshold 0.1, smooth vertices as far out as any
     /// (`smooth_far_dist` = `far_dist`), no corner completion, covers around

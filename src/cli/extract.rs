@@ -125,7 +125,8 @@ pub struct ExtractArgs {
     /// as it is (default: the second sheet gets its own copy of the merged vertex).
     #[arg(long)]
     pub no_unpinch: bool,
-    /// The paper's method as published: planes extrapolated from their vertices
+    /// The paper's method as published: central-difference gradient directions
+    /// (--gradient-direction central), planes extrapolated from their vertices
     /// (--plane-offset vertex), ScalarTest in index units (--scalar-window index),
     /// unweighted smooth points and ranks (--smooth-radius 0 --rank-radius 0), the
     /// singular-value threshold 0.1, smooth vertices as far out as any
