@@ -262,8 +262,9 @@ pub struct GradArgs {
     pub scalar_window: ScalarWindowArg,
     /// ScalarTest's window cut to a ball of this radius (smallest spacings): 2.5
     /// keeps gradients on faces narrower than the box (steps, chamfers, rims); 0 =
-    /// the whole box (the paper), better for drilled holes of a few voxels' radius
-    /// at coarse z (with --max-curvature-share 0; docs/fidelity.md item 13).
+    /// the whole box (the paper): less spurious length on the walls of drilled holes
+    /// of a few voxels' radius, but less of their rims found (with
+    /// --max-curvature-share 0; docs/fidelity.md item 13).
     #[arg(long, default_value_t = crate::grad::GradParams::default().scalar_ball)]
     pub scalar_ball: f64,
     /// Directions of reliable gradients: erf = fitted to a blurred step through
