@@ -30,8 +30,10 @@
 //!
 //! The fit is a model, so it is checked: where the probit plane misses its
 //! samples by more than 0.2 voxel RMS (an edge or a corner inside the
-//! stencil) or a plain linear fit of the scalars is closer (a ramp, not a
-//! step: central differences are exact there), the central difference stands.
+//! stencil), puts a plateau sample in the step's middle or on its other side
+//! (a face meeting a sharper step, such as a cap closed by `--close`), or a
+//! plain linear fit of the scalars is closer (a ramp, not a step: central
+//! differences are exact there), the central difference stands.
 //! Only the direction is replaced: the magnitude stays the central
 //! difference's (AngleTest and ScalarTest have already judged the gradient by
 //! it). Where the fit has too few samples, is singular or points against the
@@ -49,6 +51,10 @@ const PLATEAU: f64 = 0.02;
 /// of its samples; farther, they are not one blurred face (an edge or a
 /// corner inside the stencil), and the central difference stands.
 const MAX_RESIDUAL: f64 = 0.2;
+
+/// A plateau sample contradicts the fitted step where the plane predicts it
+/// inside this (in probit units) of the step's middle, or beyond it.
+const PLATEAU_MARGIN: f64 = 0.5;
 
 /// The unit world direction of the blurred-step model fitted to the 19
 /// samples within √2 spacings of vertex (i, j) of the centre slice of `sc`
@@ -113,8 +119,9 @@ pub(crate) fn erf_fit_direction(
 /// The fit of the module docs over (offset, scalar) pairs, the step's ends
 /// `lo`, `hi`: the unit normal of the probit plane y = β·x + c, or `None`
 /// where fewer than 4 samples carry shape, the plane misses them by more
-/// than [`MAX_RESIDUAL`], or a plain linear fit of the scalars is closer
-/// (a ramp, not a step: the central difference is exact there).
+/// than [`MAX_RESIDUAL`], a plateau sample contradicts it, or a plain linear
+/// fit of the scalars is closer (a ramp, not a step: the central difference
+/// is exact there).
 ///
 /// Both fits have the same design and weights, so they share one normal
 /// matrix and one factorisation; residuals come from the normal equations
@@ -172,12 +179,31 @@ fn fit(samples: &[([f64; 3], f64)], (lo, hi): (f64, f64)) -> Option<[f64; 3]> {
         x1, y1, z1, n1,
     );
     let chol = m.cholesky()?;
-    let (beta, residual) = probit_sums.solve(&chol)?;
-    if residual > MAX_RESIDUAL {
+    let (plane, residual) = probit_sums.solve(&chol)?;
+    if residual > MAX_RESIDUAL || contradicted_by_plateaus(samples, (lo, range), &plane) {
         return None;
     }
     let (_, ramp_residual) = ramp_sums.solve(&chol)?;
-    (ramp_residual >= residual).then_some(beta)
+    let len = (plane[0] * plane[0] + plane[1] * plane[1] + plane[2] * plane[2]).sqrt();
+    (ramp_residual >= residual).then(|| [plane[0] / len, plane[1] / len, plane[2] / len])
+}
+
+/// Whether a plateau sample (left out of the fit) lies where the probit
+/// plane `plane` (β, c) puts the step's other half or its middle: a low
+/// sample predicted above Φ⁻¹ = −0.5, a high one below 0.5. A face meeting
+/// a sharper step inside the stencil (a cap closed by `--close`, a face
+/// beside an edge whose other face is all plateau) fits well on its own
+/// samples, and only the plateau samples say that it does not go on there.
+fn contradicted_by_plateaus(
+    samples: &[([f64; 3], f64)],
+    (lo, range): (f64, f64),
+    plane: &[f64; 4],
+) -> bool {
+    samples.iter().any(|&(x, s)| {
+        let u = (s - lo) / range;
+        let y = plane[0] * x[0] + plane[1] * x[1] + plane[2] * x[2] + plane[3];
+        (u < PLATEAU && y > -PLATEAU_MARGIN) || (u > 1.0 - PLATEAU && y < PLATEAU_MARGIN)
+    })
 }
 
 /// The right-hand side of one weighted fit t ≈ β·x + c: Aᵀ W t, Σ w t², Σ w.
@@ -198,9 +224,9 @@ impl Sums {
         self.w += wa[3];
     }
 
-    /// The unit β and the RMS residual as a distance along it
-    /// (|t − fit| / |β|); `None` for a flat or non-finite fit.
-    fn solve(&self, chol: &nalgebra::Cholesky<f64, nalgebra::U4>) -> Option<([f64; 3], f64)> {
+    /// (β, c) and the RMS residual as a distance along β (|t − fit| / |β|);
+    /// `None` for a flat or non-finite fit.
+    fn solve(&self, chol: &nalgebra::Cholesky<f64, nalgebra::U4>) -> Option<([f64; 4], f64)> {
         let atb = nalgebra::Vector4::from(self.atb);
         let b = chol.solve(&atb);
         let len = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
@@ -208,8 +234,7 @@ impl Sums {
             return None;
         }
         let sse = (self.tt - b.dot(&atb)).max(0.0);
-        let unit = [b[0] / len, b[1] / len, b[2] / len];
-        Some((unit, (sse / self.w).sqrt() / len))
+        Some(([b[0], b[1], b[2], b[3]], (sse / self.w).sqrt() / len))
     }
 }
 
@@ -362,6 +387,18 @@ mod tests {
         let face = block([1.0; 3], |x| 100.0 * phi((0.6 * x[0] + 0.8 * x[2]) / 0.7));
         let n = fit(&face, (0.0, 100.0)).expect("a blurred face fits");
         assert!((n[0] - 0.6).abs() < 1e-3 && n[1].abs() < 1e-3 && (n[2] - 0.8).abs() < 1e-3);
+    }
+
+    /// A blurred face (normal in the xy plane) that ends at an unblurred cap z = 0.5 (all
+    /// background above): the face's own samples fit, the plateau samples
+    /// above the face's material side contradict it.
+    #[test]
+    fn a_face_cut_by_a_sharper_step_keeps_the_central_difference() {
+        let face = |x: [f64; 3]| 100.0 * phi((0.6 * x[0] + 0.8 * x[1]) / 0.7);
+        let cut = block([1.0; 3], |x| if x[2] > 0.5 { 0.0 } else { face(x) });
+        assert_eq!(fit(&cut, (0.0, 100.0)), None);
+        let uncut = block([1.0; 3], face);
+        assert!(fit(&uncut, (0.0, 100.0)).is_some());
     }
 
     #[test]
