@@ -17,6 +17,9 @@
 //!                      ScalarTest, Algorithm 2  ── fail ─▶ (0,0,0)  failed_scalar_test
 //!                        ▼                                              (scalar_test.rs)
 //!                      g_v kept                             reliable
+//!                        ▼
+//!                      direction from the erf fit, if it holds  (erf_fit.rs;
+//!                        magnitude kept; GradParams::erf_fit, off under --paper)
 //! ```
 //!
 //! **Units.** Every threshold of the paper is measured after the affine map τ to
@@ -153,8 +156,8 @@ pub struct GradParams {
     /// Radius 2.83 (drops only the (2,2,·) corners): 972 on seed 1, 7
     /// non-manifold edges before unpinching; 2.0 / 2.3 lose corners.
     pub scalar_ball: f64,
-    /// A reliable gradient's direction from the blurred-step model of its
-    /// 3×3×3 samples (true, the default; false = the central difference's,
+    /// A reliable gradient's direction from the blurred-step model of the 19
+    /// samples within √2 spacings (true, the default; false = the central difference's,
     /// the paper and `--paper`). Central differences lean toward the grid's
     /// axes where a spacing is not small against the point spread (coarse
     /// slices); see the `erf_fit` module. The magnitude and the tests are
