@@ -268,8 +268,9 @@ pub struct GradArgs {
     #[arg(long, default_value_t = crate::grad::GradParams::default().scalar_ball)]
     pub scalar_ball: f64,
     /// Directions of reliable gradients: erf = fitted to a blurred step through
-    /// the 3×3×3 samples (exact where coarse slices make central differences
-    /// lean toward the axes); central = the central difference's (the paper).
+    /// the 19 samples within √2 spacings (exact where coarse slices make central
+    /// differences lean toward the axes; the central difference stands where the
+    /// fit does not hold); central = the central difference's (the paper).
     #[arg(long, value_enum, default_value = "erf")]
     pub gradient_direction: GradientDirectionArg,
 }
