@@ -1,5 +1,5 @@
-//! The direction of a reliable gradient from a blurred-step model of its
-//! 3×3×3 samples (a departure from the paper, [`super::GradParams::erf_fit`]).
+//! The direction of a reliable gradient from a blurred-step model of the
+//! samples around it (a departure from the paper, [`super::GradParams::erf_fit`]).
 //!
 //! A CT scan of a flat face is a step blurred by the point spread: near the
 //! face s(x) = a + (b − a)·Φ((n·x − d)/σ), Φ the normal distribution function.
