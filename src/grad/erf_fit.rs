@@ -68,16 +68,20 @@ pub(crate) fn erf_fit_direction(
     radii: [usize; 3],
     spacing: [f64; 3],
 ) -> Option<[f64; 3]> {
-    let [nx, ny, _] = sc.dims();
-    let span = |c: usize, r: usize, n: usize| c.saturating_sub(r)..=(c + r).min(n - 1);
+    let nx = sc.dims()[0] as i64;
+    // The on-grid offsets of ScalarTest's window and of the 3×3×3 block, as
+    // ScalarTest itself visits them (Scalars::site).
+    let window = sc.site(i, j, radii);
+    let [(x0, x1), (y0, y1), (z0, z1)] = window.ranges;
     // f32 comparisons (a NaN sample never becomes an end), which vectorise.
     let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-    let rz = radii[2] as isize;
-    for dz in -rz..=rz {
-        let Some(slice) = sc.slice(dz) else { continue };
-        for y in span(j, radii[1], ny) {
-            let row = &slice[y * nx..(y + 1) * nx];
-            for &s in &row[span(i, radii[0], nx)] {
+    for dz in z0..=z1 {
+        let Some(slice) = sc.slice(dz as isize) else {
+            continue;
+        };
+        for dy in y0..=y1 {
+            let row = (window.base + dy * nx) as usize;
+            for &s in &slice[(row as i64 + x0) as usize..=(row as i64 + x1) as usize] {
                 lo = if s < lo { s } else { lo };
                 hi = if s > hi { s } else { hi };
             }
@@ -88,18 +92,16 @@ pub(crate) fn erf_fit_direction(
     // residuals come out in voxels.
     let hmin = spacing.iter().copied().fold(f64::INFINITY, f64::min);
     let unit = spacing.map(|h| h / hmin);
+    let near = sc.site(i, j, [1; 3]);
+    let [(x0, x1), (y0, y1), (z0, z1)] = near.ranges;
     let mut samples = [([0.0f64; 3], 0.0f64); 19];
     let mut n = 0;
-    for dz in -1isize..=1 {
-        let Some(slice) = sc.slice(dz) else { continue };
-        for dy in -1isize..=1 {
-            let Some(y) = j.checked_add_signed(dy).filter(|&y| y < ny) else {
-                continue;
-            };
-            for dx in -1isize..=1 {
-                let Some(x) = i.checked_add_signed(dx).filter(|&x| x < nx) else {
-                    continue;
-                };
+    for dz in z0..=z1 {
+        let Some(slice) = sc.slice(dz as isize) else {
+            continue;
+        };
+        for dy in y0..=y1 {
+            for dx in x0..=x1 {
                 if dx != 0 && dy != 0 && dz != 0 {
                     continue;
                 }
@@ -108,7 +110,7 @@ pub(crate) fn erf_fit_direction(
                     dy as f64 * unit[1],
                     dz as f64 * unit[2],
                 ];
-                samples[n] = (at, slice[y * nx + x] as f64);
+                samples[n] = (at, slice[(near.base + dy * nx + dx) as usize] as f64);
                 n += 1;
             }
         }
